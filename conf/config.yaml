@@ -1,0 +1,26 @@
+# The default run: the moth policy on the simulated wind tunnel. Component schemas (and their
+# defaults) come from the code; this file only chooses the options.
+defaults:
+  - oslkit_schema
+  - task: evaluate
+  - plume_source: windtunnel
+  - sensor@sensors.chemical: chemical
+  - sensor@sensors.anemometer: anemometer
+  - encoder: none
+  - retriever: none
+  - llm_backend: none
+  - policy: moth
+  - actuator: kinematic
+  - _self_
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/${experiment}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  callbacks:
+    sweep_summary:
+      _target_: oslkit.recording.SweepSummary

@@ -1,0 +1,245 @@
+"""The command line: ``python -m oslkit [overrides…]`` (a Hydra run) and subcommands.
+
+Startup order: load the plugins (entry points), put every component's schema into Hydra's
+ConfigStore, compose the config once ourselves to report mistakes clearly (unknown option,
+misspelt key, wrong type, bad value) *before* Hydra creates an output folder, then hand over to
+Hydra, which runs the task (``task=evaluate`` by default) once, or once per sweep point.
+"""
+
+from __future__ import annotations
+
+import difflib
+import logging
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import hydra
+from hydra import compose as hydra_compose
+from hydra import initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, OmegaConfBaseException,
+                             ValidationError)
+
+from .config import component_config, store_configs
+from .errors import ConfigError, OslkitError
+from .plugins import PluginManager, make_plugin_manager
+from .registry import Registry
+
+__all__ = ["compose", "main"]
+
+log = logging.getLogger("oslkit")
+
+CONFIG_MODULE = "oslkit.conf"
+CONFIG_NAME = "config"
+
+# Hydra flags that take a value, and flags after which we let Hydra do everything itself.
+_FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--info", "-i", "--config-path", "-cp",
+                     "--config-name", "-cn", "--config-dir", "-cd", "--experimental-rerun",
+                     "--shell-completion", "-sc"}
+_HANDS_OFF = {"--help", "-h", "--hydra-help", "--info", "-i", "--shell-completion", "-sc",
+              "--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
+              "--experimental-rerun", "--version"}
+
+
+def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry]:
+    pm = pm if pm is not None else make_plugin_manager()
+    registry = Registry.from_plugin_manager(pm)
+    store_configs(registry)
+    return pm, registry
+
+
+def compose(overrides: Sequence[str] = (), pm: PluginManager | None = None) -> DictConfig:
+    """Compose a run config from overrides, as the command line would (Python API)."""
+    _, registry = _load(pm)
+    cfg = _compose(list(overrides))
+    _validate(cfg, registry)
+    return cfg
+
+
+def _compose(overrides: list[str]) -> DictConfig:
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base=None):
+        return hydra_compose(config_name=CONFIG_NAME, overrides=overrides)
+
+
+def _validate(cfg: DictConfig, registry: Registry) -> None:
+    """Everything that can be checked without running: component configs and the start poses."""
+    from .session import Session, check_start_positions
+
+    with Session(cfg, run_dir=None, pm=None, registry=registry) as session:
+        check_start_positions(session.run.episode.start, session.build("plume_source").area)
+
+
+# ----------------------------------------------------------------------------- errors
+def _first_sweep_point(overrides: list[str]) -> list[str]:
+    """The overrides of a multirun's first job (sweeps replaced by their first value)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    point = []
+    for o in OverridesParser.create().parse_overrides(overrides):
+        if o.is_sweep_override():
+            first = next(iter(o.sweep_string_iterator()))
+            point.append(f"{o.get_key_element()}={first}")
+        else:
+            point.append(o.input_line)
+    return point
+
+
+def _key_of(exc: BaseException) -> str | None:
+    while exc is not None:
+        if isinstance(exc, OmegaConfBaseException) and getattr(exc, "full_key", None):
+            return str(exc.full_key)
+        exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]
+    return None
+
+
+def _allowed_keys(overrides: list[str], key: str) -> tuple[str, list[str]]:
+    """(parent path, keys allowed there), composing without the override that names ``key``."""
+    parent = key.rsplit(".", 1)[0] if "." in key else ""
+    def names_key(o: str) -> bool:
+        k = o.lstrip("+~").split("=", 1)[0]
+        return k == key or k.startswith(key + ".")
+
+    rest = [o for o in overrides if not names_key(o)]
+    try:
+        cfg = _compose(rest)
+    except Exception:
+        return parent, []
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    return parent, sorted(node.keys()) if isinstance(node, DictConfig) else []
+
+
+def explain(exc: BaseException, overrides: list[str]) -> str:
+    """A one-paragraph message for a config composition failure."""
+    root = exc
+    while root.__cause__ is not None and not isinstance(root, OmegaConfBaseException):
+        root = root.__cause__
+    if isinstance(exc, MissingConfigException) or (
+            isinstance(exc, ConfigCompositionException) and "Could not find" in str(exc)):
+        return _missing_option(str(exc))
+    if isinstance(exc, OverrideParseException):
+        return f"could not parse the command-line overrides: {exc}"
+    key = _key_of(exc)
+    if isinstance(root, (ConfigKeyError, ConfigAttributeError)) and key:
+        parent, allowed = _allowed_keys(overrides, key)
+        name = key.rsplit(".", 1)[-1]
+        close = difflib.get_close_matches(name, allowed, n=1)
+        hint = f" Did you mean '{(parent + '.' if parent else '') + close[0]}'?" if close else ""
+        where = f"'{parent}'" if parent else "the top level"
+        return (f"unknown config key '{key}'.{hint} Allowed keys at {where}: "
+                f"{', '.join(allowed) if allowed else '(none)'}")
+    if isinstance(root, ValidationError) and key:
+        first = str(root).splitlines()[0]
+        return f"invalid value for '{key}': {first}"
+    text = str(exc).strip()
+    cause = str(root).strip() if root is not exc else ""
+    return text + (f"\n{cause}" if cause and cause not in text else "")
+
+
+def _missing_option(text: str) -> str:
+    """Hydra's 'Could not find' message, without the search-path listing, as one sentence."""
+    import re
+
+    lines = [ln.strip() for ln in text.splitlines()]
+    if "Config search path:" in lines:
+        lines = lines[: lines.index("Config search path:")]
+    m = re.search(r"Could not find '([^']+)'", text)
+    options = [ln for ln in lines[lines.index(next(
+        (ln for ln in lines if ln.startswith("Available options")), lines[-1])) + 1:] if ln]
+    if m and "/" in m.group(1):
+        group, name = m.group(1).rsplit("/", 1)
+        installed = ", ".join(options) if options else "(none)"
+        return (f"there is no {group} named '{name}'. Available {group} options: {installed}."
+                + (" Run `python -m oslkit plugins` to see which plugin provides each."
+                   if group != "experiment" else ""))
+    return " ".join(ln for ln in lines if ln)
+
+
+def _fail(message: str, status: int = 2) -> int:
+    sys.stderr.write(f"oslkit: error: {message}\n")
+    return status
+
+
+# ----------------------------------------------------------------------------- entry
+def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry) -> None:
+    from .session import Session
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    session: Session | None = None
+    try:
+        session = Session(cfg, run_dir=run_dir, pm=pm, registry=registry)
+        task_cls, task_config = component_config(cfg.task, "task", "task", registry)
+        status = task_cls(task_config).run(session)
+    except OslkitError as exc:
+        log.error("%s", exc)
+        sys.exit(exc.exit_status)
+    except KeyboardInterrupt:
+        log.warning("interrupted; outputs so far are in %s", run_dir)
+        sys.exit(130)
+    finally:
+        if session is not None:
+            session.close()
+    if status:
+        sys.exit(status)
+
+
+def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
+    """Validate ``argv`` (overrides and Hydra flags), then run it through Hydra."""
+    try:
+        pm, registry = _load(pm)
+    except OslkitError as exc:
+        return _fail(str(exc))
+    if not any(a.split("=", 1)[0] in _HANDS_OFF for a in argv):
+        overrides = _positional(argv)
+        try:
+            point = _first_sweep_point(overrides)
+            cfg = _compose(point)
+            _validate(cfg, registry)
+        except OslkitError as exc:
+            return _fail(str(exc))
+        except (ConfigCompositionException, MissingConfigException, OverrideParseException,
+                OmegaConfBaseException) as exc:
+            return _fail(explain(exc, point if "point" in locals() else overrides))
+        finally:
+            GlobalHydra.instance().clear()
+
+    @hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=None)
+    def _entry(cfg: DictConfig) -> None:
+        _run_job(cfg, pm, registry)
+
+    saved = sys.argv
+    sys.argv = [saved[0] if saved else "oslkit", *argv]
+    try:
+        _entry()
+    except SystemExit as exc:
+        return int(exc.code or 0) if not isinstance(exc.code, str) else _fail(exc.code, 1)
+    finally:
+        sys.argv = saved
+    return 0
+
+
+def _positional(argv: list[str]) -> list[str]:
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a.startswith("-"):
+            skip = a in _FLAGS_WITH_VALUE
+            continue
+        out.append(a)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m oslkit``: a subcommand (``plugins``, …) or a Hydra run."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    from .cli import run_command, is_command
+
+    if args and is_command(args[0]):
+        return run_command(args[0], args[1:])
+    return run_hydra(args)

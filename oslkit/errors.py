@@ -1,0 +1,33 @@
+"""User-facing errors.
+
+Anything derived from :class:`OslkitError` is a user mistake or an environment problem with a
+message that says what was wrong, where, and what is allowed. The command line prints the
+message (no traceback) and exits with status 2; library callers can catch the class.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ConfigError", "DuplicateComponentError", "OslkitError", "PluginError",
+           "UnknownComponentError"]
+
+
+class OslkitError(Exception):
+    """Base of every error oslkit reports to a user without a traceback."""
+
+    exit_status = 2
+
+
+class ConfigError(OslkitError):
+    """A config value or key is wrong; the message names the key and what is allowed."""
+
+
+class UnknownComponentError(ConfigError):
+    """A config names a component that no installed plugin registers."""
+
+
+class DuplicateComponentError(OslkitError):
+    """Two plugins register the same name for one kind."""
+
+
+class PluginError(OslkitError):
+    """A plugin failed to load or registered something invalid."""

@@ -1,0 +1,226 @@
+"""The seven component kinds, as abstract base classes.
+
+A component is built once per run from its typed config and a :class:`BuildContext`, then the
+loop (:mod:`oslkit.loop`) calls its methods with batches. Every component class declares
+
+* ``Config``: a dataclass whose fields (all with defaults) are the component's settings. It is
+  also the Hydra structured-config schema of the component's group option, so a misspelt key or a
+  wrong type is rejected when the config is composed. Check values in ``__post_init__`` and raise
+  :class:`ValueError` with a sentence saying what is allowed; oslkit adds the config path.
+* an implementation of the kind's abstract methods.
+
+Components are registered under a name from a plugin's registration hook (see
+:mod:`oslkit.hookspecs`) and selected in config by that name, e.g. ``policy=moth``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Mapping, Sequence
+
+import numpy as np
+
+from .types import (
+    WIND_RELATIVE, ActionSet, ChatRequest, Command, Completion, Decision, Encoded, Experience,
+    Observation, Retrieved, RobotState, SearchArea,
+)
+
+__all__ = [
+    "Actuator", "BuildContext", "Component", "Encoder", "KINDS", "LLMBackend", "NoConfig",
+    "Policy", "PlumeSource", "Retriever", "Sensor",
+]
+
+
+@dataclass
+class NoConfig:
+    """Config of a component that has no settings."""
+
+
+@dataclass
+class BuildContext:
+    """What a component gets besides its config when it is built.
+
+    Attributes:
+        slot: where the component sits in the run config (``"policy"``, ``"sensors.chemical"``).
+        rng: the component's own random generator, derived from the run seed and ``slot``.
+        dt_s: the control time step in seconds (one loop step).
+        cache_dir: a folder for reusable artefacts (generated plume frames, …).
+        run_dir: the run's output folder, or None outside a run.
+        components: the components built before this one, by slot (``"plume_source"`` first).
+    """
+
+    slot: str
+    rng: np.random.Generator
+    dt_s: float = 1.0
+    cache_dir: Path = Path(".cache/oslkit")
+    run_dir: Path | None = None
+    components: Mapping[str, "Component"] = field(default_factory=dict)
+
+    def component(self, slot: str) -> "Component":
+        try:
+            return self.components[slot]
+        except KeyError:
+            raise LookupError(f"component {self.slot!r} needs {slot!r}, which is not built yet "
+                              f"(built: {sorted(self.components)})") from None
+
+
+class Component(ABC):
+    """Base of every pluggable component."""
+
+    #: The settings dataclass; also the Hydra schema of this component's config group option.
+    Config: ClassVar[type] = NoConfig
+    #: The registered name (set by the registry when the class is registered).
+    name: ClassVar[str] = ""
+
+    def __init__(self, config: Any, context: BuildContext) -> None:
+        self.config = config
+        self.context = context
+
+    def close(self) -> None:
+        """Release resources (servers, files, connections). Called once at the end of a run."""
+
+
+class PlumeSource(Component):
+    """The odor plume and the wind: concentration and wind velocity at any position and step."""
+
+    @property
+    @abstractmethod
+    def area(self) -> SearchArea:
+        """The search area and the true source position. Must not need expensive setup."""
+
+    @property
+    def cell_size(self) -> float:
+        """Grid spacing in map units; the neighbourhood of :meth:`neighborhood` is on it."""
+        return 1.0
+
+    @property
+    @abstractmethod
+    def concentration_scale(self) -> float:
+        """The concentration that normalises to c_norm = 1 (paper Eq. 3)."""
+
+    @abstractmethod
+    def concentration(self, xy: np.ndarray, step: int) -> np.ndarray:
+        """Concentration (B,) at positions xy (B, 2) at lockstep step ``step`` (frames cycle)."""
+
+    def neighborhood(self, xy: np.ndarray, step: int) -> np.ndarray:
+        """Concentration (B, 3, 3) in the cell at xy and its 8 neighbours; ``[:, 1, 1]`` is the
+        robot's own cell, axis 1 runs along y and axis 2 along x."""
+        offsets = np.array([-1.0, 0.0, 1.0]) * self.cell_size
+        dy, dx = np.meshgrid(offsets, offsets, indexing="ij")
+        pts = xy[:, None, None, :] + np.stack([dx, dy], axis=-1)[None]
+        return self.concentration(pts.reshape(-1, 2), step).reshape(len(xy), 3, 3)
+
+    @abstractmethod
+    def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
+        """Wind velocity (B, 2) = (u, v) in m/s at xy (B, 2); defined outside the plume too."""
+
+    def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x (nx,), y (ny,), c (ny, nx)) for plots: the time-averaged field when ``step`` < 0."""
+        a = self.area
+        x = np.linspace(a.x_min, a.x_max, 201)
+        y = np.linspace(a.y_min, a.y_max, 201)
+        gx, gy = np.meshgrid(x, y)
+        c = self.concentration(np.stack([gx.ravel(), gy.ravel()], axis=1), max(step, 0))
+        return x, y, c.reshape(gy.shape)
+
+
+class Sensor(Component):
+    """Reads named channels for a batch of robots.
+
+    The loop merges every configured sensor's channels into one :class:`Observation`. Required
+    overall: ``concentration`` and ``concentration_norm`` (a chemical sensor) and ``wind_u``,
+    ``wind_v`` (an anemometer); any other channel is passed on in ``Observation.channels``.
+    """
+
+    #: The channel names :meth:`read` returns.
+    channels: ClassVar[tuple[str, ...]] = ()
+
+    def reset(self, batch_size: int) -> None:
+        """Start a new batch of episodes (clear filter states)."""
+
+    @abstractmethod
+    def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Channels (each (B,) or (B, …)) for the robots ``agent_ids`` whose poses are ``state``."""
+
+
+class Encoder(Component):
+    """Turns an observation into what a retriever and a policy read: text and/or features."""
+
+    @abstractmethod
+    def encode(self, obs: Observation) -> Encoded:
+        """Encode a batch; ``texts`` has one scenario description per robot when produced."""
+
+
+class Retriever(Component):
+    """A memory of past experiences, queried for the top-k most similar to each scenario."""
+
+    @abstractmethod
+    def retrieve(self, encoded: Encoded, k: int | None = None) -> Retrieved:
+        """Top-k experiences and their similarity scores per robot (best first). ``k`` None
+        means the configured k; 0 gives empty lists."""
+
+    def add(self, experiences: Sequence[Experience]) -> None:
+        """Store experiences (memory builders call this)."""
+        raise NotImplementedError(f"retriever {self.name!r} is read-only")
+
+
+class LLMBackend(Component):
+    """A chat-completion service. Implement :meth:`acomplete`; a batch is answered concurrently."""
+
+    @abstractmethod
+    async def acomplete(self, requests: Sequence[ChatRequest]) -> list[Completion]:
+        """One Completion per request, in order. Failures come back as ``Completion(error=…)``
+        after the backend's own retries, never as exceptions, so one bad call cannot stop a batch."""
+
+    def complete(self, requests: Sequence[ChatRequest]) -> list[Completion]:
+        """Blocking wrapper of :meth:`acomplete`."""
+        return asyncio.run(self.acomplete(requests))
+
+
+class Policy(Component):
+    """Chooses an action per robot from the observation, its encoding and retrieved experiences."""
+
+    #: What the integer actions mean (the loop turns them into headings).
+    action_set: ClassVar[ActionSet] = WIND_RELATIVE
+
+    def reset(self, batch_size: int) -> None:
+        """Start a new batch of ``batch_size`` episodes; per-robot state is indexed by agent id."""
+
+    @abstractmethod
+    def decide(self, obs: Observation, encoded: Encoded, retrieved: Retrieved) -> Decision:
+        """Actions (B,) for the robots in ``obs`` (``obs.agent_ids`` index per-robot state)."""
+
+
+class Actuator(Component):
+    """Moves the robots: integrates commands in simulation, or drives a real robot."""
+
+    @abstractmethod
+    def reset(self, position: np.ndarray, heading_rad: np.ndarray) -> RobotState:
+        """Place (or check) the robots at the start poses; returns the state of the whole batch."""
+
+    @abstractmethod
+    def apply(self, command: Command, agent_ids: np.ndarray) -> RobotState:
+        """Execute one step's commands for the robots ``agent_ids`` (the others stay still);
+        returns the new state of the whole batch, in new arrays (never modify arrays returned
+        earlier: observations and observers still hold them)."""
+
+    @property
+    @abstractmethod
+    def state(self) -> RobotState:
+        """The current state of the whole batch."""
+
+
+#: kind name → interface. One word per kind: the config group, the ``cfg`` key, the
+#: registration hook suffix (``register_<kind>s``) and the class all share it.
+KINDS: dict[str, type[Component]] = {
+    "plume_source": PlumeSource,
+    "sensor": Sensor,
+    "encoder": Encoder,
+    "retriever": Retriever,
+    "llm_backend": LLMBackend,
+    "policy": Policy,
+    "actuator": Actuator,
+}

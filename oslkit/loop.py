@@ -1,0 +1,236 @@
+"""The episode loop: sense → encode → retrieve → decide → act, for a batch in lockstep.
+
+Every stage is a plain method call on the one configured component, with arrays that have a
+leading batch axis. Robots whose episode ended drop out of the active set (so an LLM is never
+asked about a finished robot); the rest go on. There is no per-robot Python loop on the hot
+path: per-robot work happens only once, when an episode ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import MotionConfig
+from .errors import OslkitError
+from .interfaces import Actuator, Encoder, LLMBackend, Policy, PlumeSource, Retriever, Sensor
+from .motion import command_for
+from .records import TrialResult
+from .types import Command, Decision, Observation, Outcome, RobotState
+
+__all__ = ["ContractError", "EpisodeSpec", "Pipeline", "REQUIRED_CHANNELS", "run_batch"]
+
+#: Channels the configured sensors must provide between them.
+REQUIRED_CHANNELS = ("concentration", "concentration_norm", "wind_u", "wind_v")
+
+#: Per-step columns recorded for every trial (besides any numeric ``Decision.info`` arrays).
+STEP_COLUMNS = ("x", "y", "heading_rad", "concentration", "concentration_norm", "wind_u",
+                "wind_v", "action", "command_heading_rad", "speed_mps")
+
+
+class ContractError(OslkitError):
+    """A component returned something its interface does not allow (a plugin bug)."""
+
+
+@dataclass
+class Pipeline:
+    """The configured components of a run, one per stage."""
+
+    plume_source: PlumeSource
+    sensors: Mapping[str, Sensor]
+    encoder: Encoder
+    retriever: Retriever
+    policy: Policy
+    actuator: Actuator
+    llm_backend: LLMBackend | None = None
+
+    def components(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"plume_source": self.plume_source}
+        out.update({f"sensors.{k}": s for k, s in self.sensors.items()})
+        out.update(encoder=self.encoder, retriever=self.retriever, llm_backend=self.llm_backend,
+                   policy=self.policy, actuator=self.actuator)
+        return out
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """How episodes run and end, in loop terms."""
+
+    dt_s: float
+    max_steps: int
+    success_radius_units: float
+    motion: MotionConfig
+    record_steps: bool = True
+
+    @classmethod
+    def from_config(cls, *, dt_s: float, time_limit_s: float, success_radius_m: float,
+                    unit_m: float, motion: MotionConfig, record_steps: bool = True) -> "EpisodeSpec":
+        return cls(dt_s=dt_s, max_steps=max(1, math.ceil(time_limit_s / dt_s - 1e-9)),
+                   success_radius_units=success_radius_m / unit_m, motion=motion,
+                   record_steps=record_steps)
+
+
+class _NoHooks:
+    """Stands in for ``pm.hook`` when a batch runs without a plugin manager."""
+
+    def __getattr__(self, name: str) -> Any:
+        return lambda **kwargs: None
+
+
+def _check_decision(decision: Decision, n: int, policy: Policy) -> np.ndarray:
+    actions = np.asarray(decision.actions)
+    if actions.shape != (n,) or actions.dtype.kind not in "iu":
+        raise ContractError(f"policy {policy.name!r} returned actions of shape {actions.shape} "
+                            f"and dtype {actions.dtype}; expected ({n},) integers")
+    n_actions = decision.action_set.n
+    if n and (actions.min() < 0 or actions.max() >= n_actions):
+        raise ContractError(f"policy {policy.name!r} returned action ids outside 0…{n_actions - 1} "
+                            f"({', '.join(decision.action_set.labels)}): {np.unique(actions)}")
+    return actions
+
+
+def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_rad: np.ndarray,
+              trial_ids: np.ndarray, hook: Any = None) -> list[TrialResult]:
+    """Run one batch of episodes to the end; return their results ordered by trial id.
+
+    Args:
+        start: (B, 2) start positions in map units. heading_rad: (B,) start headings.
+        trial_ids: (B,) trial numbers reported in the results.
+        hook: ``pm.hook`` of a plugin manager (observer and veto hooks), or None.
+
+    ``on_episode_end`` is called at the step each episode ends, so a recorder can write it
+    before the rest of the batch finishes; a KeyboardInterrupt leaves those trials written.
+    """
+    hook = hook if hook is not None else _NoHooks()
+    plume, policy, actuator = pipeline.plume_source, pipeline.policy, pipeline.actuator
+    area = plume.area
+    source = area.source
+    batch = len(start)
+    trial_ids = np.asarray(trial_ids)
+
+    for sensor in pipeline.sensors.values():
+        sensor.reset(batch)
+    policy.reset(batch)
+    state = actuator.reset(np.asarray(start, dtype=np.float64), np.asarray(heading_rad, dtype=np.float64))
+    hook.on_episode_start(trial_ids=trial_ids, state=state)
+
+    rows = spec.max_steps + 1
+    trajectory = np.full((rows, batch, 2), np.nan)
+    trajectory[0] = state.position
+    columns: dict[str, np.ndarray] = {}
+    if spec.record_steps:
+        columns = {name: np.full((rows, batch), np.nan) for name in STEP_COLUMNS}
+    distance_units = np.zeros(batch)
+    steps_taken = np.zeros(batch, dtype=np.int64)
+    outcome = np.full(batch, Outcome.RUNNING.value, dtype=object)
+    counters: dict[str, np.ndarray] = {}
+    active = np.ones(batch, dtype=bool)
+    results: list[TrialResult] = []
+
+    for step in range(spec.max_steps):
+        ids = np.flatnonzero(active)
+        full = len(ids) == batch
+        hook.on_step_start(step=step, state=state, agent_ids=ids)
+        pose = state if full else RobotState(state.position[ids], state.heading_rad[ids])
+
+        # sense
+        channels: dict[str, np.ndarray] = {}
+        for sensor in pipeline.sensors.values():
+            channels.update(sensor.read(pose, step, ids))
+        obs = Observation(step=step, time_s=step * spec.dt_s, agent_ids=ids,
+                          position=pose.position, heading_rad=pose.heading_rad,
+                          concentration=channels["concentration"],
+                          concentration_norm=channels["concentration_norm"],
+                          wind_u=channels["wind_u"], wind_v=channels["wind_v"], channels=channels)
+        # encode → retrieve → decide
+        encoded = pipeline.encoder.encode(obs)
+        retrieved = pipeline.retriever.retrieve(encoded)
+        decision = policy.decide(obs, encoded, retrieved)
+        actions = _check_decision(decision, len(ids), policy)
+        # act
+        command = command_for(decision, obs, spec.motion)
+        override = hook.override_command(observation=obs, command=command)
+        if override is not None:
+            if np.shape(override.heading_rad) != (len(ids),):
+                raise ContractError("override_command returned a command of the wrong batch size")
+            command = override
+        old_position = pose.position
+        state = actuator.apply(command, ids)
+        new_position = state.position if full else state.position[ids]
+        hook.on_step_end(step=step, observation=obs, decision=decision, command=command, state=state)
+
+        # bookkeeping, vectorised over the active robots
+        distance_units[ids] += np.hypot(*(new_position - old_position).T)
+        steps_taken[ids] = step + 1
+        trajectory[step + 1, ids] = new_position
+        if spec.record_steps:
+            _record(columns, step, ids, obs, actions, command)
+            for key, value in decision.info.items():
+                _record_info(columns, counters, key, value, step, ids, rows, batch)
+
+        dist = np.hypot(new_position[:, 0] - source[0], new_position[:, 1] - source[1])
+        success = dist <= spec.success_radius_units
+        out = ~area.contains(new_position) & ~success
+        timeout = ~(success | out) if step + 1 >= spec.max_steps else np.zeros(len(ids), bool)
+        ended = success | out | timeout
+        if not ended.any():
+            continue
+        outcome[ids[success]] = Outcome.SUCCESS.value
+        outcome[ids[out]] = Outcome.OUT_OF_BOUNDS.value
+        outcome[ids[timeout]] = Outcome.TIMEOUT.value
+        ended_ids = ids[ended]
+        active[ended_ids] = False
+        if spec.record_steps:
+            columns["x"][step + 1, ended_ids] = trajectory[step + 1, ended_ids, 0]
+            columns["y"][step + 1, ended_ids] = trajectory[step + 1, ended_ids, 1]
+        finished = [_trial_result(b, trial_ids, outcome, steps_taken, distance_units, trajectory,
+                                  columns, counters, spec, area) for b in ended_ids]
+        hook.on_episode_end(results=finished)
+        results.extend(finished)
+        if not active.any():
+            break
+    return sorted(results, key=lambda r: r.trial)
+
+
+def _record(columns: dict[str, np.ndarray], step: int, ids: np.ndarray, obs: Observation,
+            actions: np.ndarray, command: Command) -> None:
+    columns["x"][step, ids] = obs.position[:, 0]
+    columns["y"][step, ids] = obs.position[:, 1]
+    columns["heading_rad"][step, ids] = obs.heading_rad
+    columns["concentration"][step, ids] = obs.concentration
+    columns["concentration_norm"][step, ids] = obs.concentration_norm
+    columns["wind_u"][step, ids] = obs.wind_u
+    columns["wind_v"][step, ids] = obs.wind_v
+    columns["action"][step, ids] = actions
+    columns["command_heading_rad"][step, ids] = command.heading_rad
+    columns["speed_mps"][step, ids] = command.speed_mps
+
+
+def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray], key: str,
+                 value: Any, step: int, ids: np.ndarray, rows: int, batch: int) -> None:
+    """Numeric per-robot info arrays become step columns; boolean ones are also counted."""
+    arr = np.asarray(value) if not isinstance(value, (list, tuple)) or len(value) == len(ids) else None
+    if arr is None or arr.shape != (len(ids),) or arr.dtype.kind not in "biuf":
+        return  # text and structured info is for decision recorders, not step columns
+    col = columns.setdefault(f"info.{key}", np.full((rows, batch), np.nan))
+    col[step, ids] = arr
+    if arr.dtype.kind == "b":
+        counters.setdefault(key, np.zeros(batch, dtype=np.int64))[ids] += arr
+
+
+def _trial_result(b: int, trial_ids: np.ndarray, outcome: np.ndarray, steps: np.ndarray,
+                  distance_units: np.ndarray, trajectory: np.ndarray,
+                  columns: Mapping[str, np.ndarray], counters: Mapping[str, np.ndarray],
+                  spec: EpisodeSpec, area: Any) -> TrialResult:
+    n = int(steps[b])
+    path = trajectory[: n + 1, b].copy()
+    straight = float(np.hypot(*(path[0] - area.source))) * area.unit_m
+    return TrialResult(
+        trial=int(trial_ids[b]), outcome=Outcome(outcome[b]), steps=n, time_s=n * spec.dt_s,
+        distance_m=float(distance_units[b]) * area.unit_m, straight_line_m=straight,
+        start=path[0].copy(), final=path[-1].copy(), trajectory=path,
+        columns={k: v[: n + 1, b].copy() for k, v in columns.items()},
+        counters={k: int(v[b]) for k, v in counters.items()})

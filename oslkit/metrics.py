@@ -1,0 +1,105 @@
+"""Aggregate metrics of a set of trials: success rate with a Wilson interval, averaged travel
+distance and search time (over all trials, as the paper averages them), path efficiency."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .records import TrialResult
+from .types import Outcome
+
+__all__ = ["Summary", "markdown_table", "summarize", "summary_cells", "summary_markdown",
+           "wilson_interval"]
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (95 % by default); (nan, nan) for n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The aggregate row of one experiment."""
+
+    experiment: str
+    trials: int
+    successes: int
+    success_rate: float
+    success_ci_low: float
+    success_ci_high: float
+    distance_m_mean: float
+    distance_m_sd: float
+    time_s_mean: float
+    time_s_sd: float
+    #: over successful trials only (a failed search has no meaningful efficiency)
+    path_efficiency_mean: float
+    timeouts: int
+    out_of_bounds: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _mean_sd(values: np.ndarray) -> tuple[float, float]:
+    if len(values) == 0:
+        return float("nan"), float("nan")
+    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0
+
+
+def summarize(results: Sequence[TrialResult], experiment: str = "") -> Summary:
+    n = len(results)
+    outcomes = [r.outcome for r in results]
+    k = sum(o == Outcome.SUCCESS for o in outcomes)
+    lo, hi = wilson_interval(k, n)
+    dist = np.array([r.distance_m for r in results])
+    time = np.array([r.time_s for r in results])
+    eff = np.array([r.path_efficiency for r in results if r.success])
+    d_mean, d_sd = _mean_sd(dist)
+    t_mean, t_sd = _mean_sd(time)
+    return Summary(experiment=experiment, trials=n, successes=k,
+                   success_rate=k / n if n else float("nan"), success_ci_low=lo,
+                   success_ci_high=hi, distance_m_mean=d_mean, distance_m_sd=d_sd,
+                   time_s_mean=t_mean, time_s_sd=t_sd,
+                   path_efficiency_mean=float(np.nanmean(eff)) if len(eff) else float("nan"),
+                   timeouts=sum(o == Outcome.TIMEOUT for o in outcomes),
+                   out_of_bounds=sum(o == Outcome.OUT_OF_BOUNDS for o in outcomes))
+
+
+def summary_cells(s: Summary) -> dict[str, str]:
+    """The human-readable cells of one summary row."""
+    return {
+        "experiment": s.experiment,
+        "trials": str(s.trials),
+        "success rate [95% CI]": f"{s.successes}/{s.trials} = {s.success_rate:.2f} "
+                                 f"[{s.success_ci_low:.2f}, {s.success_ci_high:.2f}]",
+        "travel distance (m)": f"{s.distance_m_mean:.2f} ± {s.distance_m_sd:.2f}",
+        "search time (s)": f"{s.time_s_mean:.1f} ± {s.time_s_sd:.1f}",
+        "path efficiency": f"{s.path_efficiency_mean:.2f}",
+        "timeout": str(s.timeouts),
+        "out of bounds": str(s.out_of_bounds),
+    }
+
+
+def markdown_table(rows: Sequence[dict[str, str]]) -> str:
+    """A Markdown table from rows of equal keys."""
+    if not rows:
+        return ""
+    header = list(rows[0])
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(r.get(h, "")) for h in header) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def summary_markdown(rows: Iterable[Summary]) -> str:
+    """SR [95 % CI], averaged TD (m) and ST (s) ± sd, path efficiency, outcome counts."""
+    return markdown_table([summary_cells(s) for s in rows])

@@ -1,0 +1,172 @@
+"""Writing results as they happen: per-trial and per-step CSV files, summaries, sweep summaries.
+
+:class:`TrialRecorder` is an observer plugin: it appends each trial to ``trials.csv`` and its
+steps to ``steps.csv`` at the step the episode ends (flushed), so a run stopped by Ctrl-C or a
+crash keeps every trial it finished.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from .hookspecs import hookimpl
+from .metrics import Summary, markdown_table, summarize, summary_cells, summary_markdown
+from .records import RunInfo, TrialResult
+
+__all__ = ["SweepSummary", "TrialRecorder", "atomic_write_text", "write_summary"]
+
+log = logging.getLogger(__name__)
+
+TRIAL_COLUMNS = ("trial", "outcome", "success", "steps", "time_s", "distance_m",
+                 "straight_line_m", "path_efficiency", "start_x", "start_y", "final_x", "final_y")
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so that readers see the old or the new content, never half of it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+class TrialRecorder:
+    """Observer that writes ``trials.csv`` and (optionally) ``steps.csv`` into ``run_dir``."""
+
+    def __init__(self, run_dir: Path, *, steps: bool = True) -> None:
+        self.run_dir = Path(run_dir)
+        self.write_steps = steps
+        self._trials_fh: Any = None
+        self._steps_fh: Any = None
+        self._step_header: list[str] | None = None
+        self._counter_names: list[str] | None = None
+
+    @property
+    def trials_path(self) -> Path:
+        return self.run_dir / "trials.csv"
+
+    @property
+    def steps_path(self) -> Path:
+        return self.run_dir / "steps.csv"
+
+    @hookimpl
+    def on_run_start(self, run: RunInfo) -> None:
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._trials_fh = open(self.trials_path, "w", newline="", encoding="utf-8")
+        if self.write_steps:
+            self._steps_fh = open(self.steps_path, "w", newline="", encoding="utf-8")
+
+    @hookimpl
+    def on_episode_end(self, results: Sequence[TrialResult]) -> None:
+        if self._trials_fh is None:
+            return
+        if self._counter_names is None:
+            self._counter_names = sorted(results[0].counters)
+            csv.writer(self._trials_fh).writerow([*TRIAL_COLUMNS, *self._counter_names])
+        writer = csv.writer(self._trials_fh)
+        for r in results:
+            writer.writerow([r.trial, r.outcome.value, int(r.success), r.steps, f"{r.time_s:g}",
+                             f"{r.distance_m:.6g}", f"{r.straight_line_m:.6g}",
+                             f"{r.path_efficiency:.6g}", f"{r.start[0]:.6g}", f"{r.start[1]:.6g}",
+                             f"{r.final[0]:.6g}", f"{r.final[1]:.6g}",
+                             *[r.counters.get(c, 0) for c in self._counter_names]])
+        self._trials_fh.flush()
+        if self._steps_fh is not None:
+            self._write_steps(results)
+
+    def _write_steps(self, results: Sequence[TrialResult]) -> None:
+        if self._step_header is None:
+            self._step_header = list(results[0].columns)
+            self._steps_fh.write(",".join(["trial", "step", *self._step_header]) + "\n")
+        buf = io.StringIO()
+        for r in results:
+            n = r.steps + 1
+            block = np.column_stack([np.full(n, r.trial), np.arange(n)]
+                                    + [r.columns.get(c, np.full(n, np.nan)) for c in self._step_header])
+            np.savetxt(buf, block, delimiter=",", fmt=["%d", "%d"] + ["%.6g"] * len(self._step_header))
+        self._steps_fh.write(buf.getvalue())
+        self._steps_fh.flush()
+
+    @hookimpl
+    def on_run_end(self, run: RunInfo, results: Sequence[TrialResult], interrupted: bool) -> None:
+        for fh in (self._trials_fh, self._steps_fh):
+            if fh is not None:
+                fh.close()
+        self._trials_fh = self._steps_fh = None
+
+
+def write_summary(summary: Summary, run_dir: Path) -> tuple[Path, Path]:
+    """``summary.csv`` (machine-readable) and ``summary.md`` (the printed table)."""
+    row = summary.as_dict()
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(row))
+    writer.writeheader()
+    writer.writerow(row)
+    csv_path, md_path = run_dir / "summary.csv", run_dir / "summary.md"
+    atomic_write_text(csv_path, buf.getvalue())
+    atomic_write_text(md_path, summary_markdown([summary]) + "\n")
+    return csv_path, md_path
+
+
+def read_trials(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+try:  # Hydra's callback base; oslkit's sweep summary hooks into multirun through it
+    from hydra.experimental.callback import Callback
+except ImportError:  # pragma: no cover - Hydra is a hard dependency
+    Callback = object  # type: ignore[assignment,misc]
+
+
+class SweepSummary(Callback):
+    """Hydra callback: after a multirun, collect every job's summary into
+    ``sweep_summary.csv`` and ``sweep_summary.md`` in the sweep folder, one row per job with
+    the job's overrides."""
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        rows: list[dict[str, Any]] = []
+        cells: list[dict[str, str]] = []
+        for job_dir in sorted((p for p in sweep_dir.iterdir() if p.is_dir()),
+                              key=lambda p: (len(p.name), p.name)):
+            summary_csv = job_dir / "summary.csv"
+            overrides_yaml = job_dir / ".hydra" / "overrides.yaml"
+            if not summary_csv.exists():
+                continue
+            overrides = OmegaConf.load(overrides_yaml) if overrides_yaml.exists() else []
+            label = " ".join(str(o) for o in overrides)
+            with open(summary_csv, newline="", encoding="utf-8") as fh:
+                for row in csv.DictReader(fh):
+                    rows.append({"job": job_dir.name, "overrides": label, **row})
+                    summary = Summary(**{k: _num(v) for k, v in row.items()})
+                    cells.append({"job": job_dir.name, "overrides": label, **summary_cells(summary)})
+        if not rows:
+            log.warning("sweep %s: no job wrote a summary", sweep_dir)
+            return
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(sweep_dir / "sweep_summary.csv", buf.getvalue())
+        table = markdown_table(cells)
+        atomic_write_text(sweep_dir / "sweep_summary.md", table + "\n")
+        log.info("sweep summary of %d jobs: %s\n%s", len(rows), sweep_dir / "sweep_summary.md", table)
+
+
+def _num(value: str) -> Any:
+    for cast in (int, float):
+        try:
+            return cast(value)
+        except ValueError:
+            pass
+    return value

@@ -1,0 +1,62 @@
+"""What a run produces: per-trial results and the run description handed to observers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .types import Outcome, SearchArea
+
+__all__ = ["RunInfo", "TrialResult"]
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One finished episode.
+
+    Attributes:
+        trial: trial number (0-based) within the run.
+        outcome: why it ended (success, timeout, out_of_bounds).
+        steps: decision steps taken; ``time_s = steps · dt_s``.
+        distance_m: distance travelled.
+        straight_line_m: straight-line distance from the start to the source.
+        trajectory: (steps + 1, 2) positions in map units, start first.
+        columns: per-step records (each (steps + 1,)): the row of step k holds what was sensed
+            and decided at step k; the last row holds the final position only.
+        counters: per-trial event counts (e.g. decoder fallbacks of an LLM policy).
+    """
+
+    trial: int
+    outcome: Outcome
+    steps: int
+    time_s: float
+    distance_m: float
+    straight_line_m: float
+    start: np.ndarray
+    final: np.ndarray
+    trajectory: np.ndarray
+    columns: Mapping[str, np.ndarray] = field(default_factory=dict)
+    counters: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == Outcome.SUCCESS
+
+    @property
+    def path_efficiency(self) -> float:
+        """Straight-line start-to-source distance over distance travelled (1 = a straight line)."""
+        return self.straight_line_m / self.distance_m if self.distance_m > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """A run as observers see it."""
+
+    config: Any
+    run_dir: Path | None
+    area: SearchArea
+    n_trials: int
+    components: Mapping[str, Any] = field(default_factory=dict)

@@ -1,0 +1,210 @@
+"""A session: a composed config turned into built components, ready to run.
+
+:class:`Session` is also the Python API for people who do not want the command line::
+
+    from oslkit import Session, compose
+    with Session(compose(["+experiment=original_moth", "episode.trials=10"])) as s:
+        results = s.run_trials()
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from omegaconf import DictConfig
+
+from .config import RunConfig, StartConfig, StartMode, component_config, run_config
+from .errors import ConfigError
+from .hookspecs import hookimpl
+from .interfaces import BuildContext, Component
+from .loop import REQUIRED_CHANNELS, EpisodeSpec, Pipeline, run_batch
+from .plugins import PluginManager, make_plugin_manager
+from .records import RunInfo, TrialResult
+from .registry import Registry
+from .seeding import rng_for
+from .types import SearchArea
+
+__all__ = ["Session", "check_start_positions"]
+
+log = logging.getLogger(__name__)
+
+#: build order: later components may use earlier ones through BuildContext.components
+_SLOTS = ("plume_source", "llm_backend", "encoder", "retriever", "policy", "actuator")
+
+
+class Session:
+    """Builds the components of a composed config and runs trials with them.
+
+    Args:
+        cfg: a composed run config (from Hydra, or :func:`oslkit.compose`).
+        run_dir: where outputs go (None: nothing is written by observers that need a folder).
+        pm: a plugin manager; a fresh one is made from the installed entry points if None.
+    """
+
+    def __init__(self, cfg: DictConfig, run_dir: Path | None = None,
+                 pm: PluginManager | None = None, registry: Registry | None = None) -> None:
+        self.cfg = cfg
+        self.pm = pm if pm is not None else make_plugin_manager()
+        self.registry = registry if registry is not None else Registry.from_plugin_manager(self.pm)
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.run: RunConfig = run_config(cfg)
+        self.cache_dir = Path(self.run.cache_dir).expanduser()
+        self._pipeline: Pipeline | None = None
+        self._components: dict[str, Component] = {}
+        self.validate()
+
+    # ------------------------------------------------------------------ building
+    def validate(self) -> None:
+        """Check every component's config (its own checks included) without building anything."""
+        for slot in _SLOTS:
+            component_config(self.cfg.get(slot), slot, slot, self.registry)
+        for key, node in (self.cfg.get("sensors") or {}).items():
+            component_config(node, "sensor", f"sensors.{key}", self.registry)
+        if self.cfg.get("task") is not None:
+            component_config(self.cfg.task, "task", "task", self.registry)
+
+    def _context(self, slot: str) -> BuildContext:
+        return BuildContext(slot=slot, rng=rng_for(self.run.seed, slot), dt_s=self.run.dt_s,
+                            cache_dir=self.cache_dir, run_dir=self.run_dir,
+                            components=dict(self._components))
+
+    def build(self, slot: str, kind: str | None = None, node: Any = None) -> Component:
+        """Build (once) the component configured at ``slot``."""
+        if slot in self._components:
+            return self._components[slot]
+        kind = kind or slot
+        node = self.cfg.get(slot) if node is None else node
+        cls, config = component_config(node, kind, slot, self.registry)
+        name = str(node["name"]) if node is not None and "name" in node else kind
+        try:
+            component = cls(config, self._context(slot))
+        except (ValueError, LookupError) as exc:
+            raise ConfigError(f"{slot} ({kind} {name!r}): {exc}") from None
+        component.name = name  # the registered name, also when a class is registered twice
+        self._components[slot] = component
+        return component
+
+    @property
+    def pipeline(self) -> Pipeline:
+        """The built pipeline (built on first use, in dependency order)."""
+        if self._pipeline is None:
+            plume = self.build("plume_source")
+            sensors = {key: self.build(f"sensors.{key}", "sensor", node)
+                       for key, node in (self.cfg.get("sensors") or {}).items()}
+            provided = {ch for s in sensors.values() for ch in type(s).channels}
+            missing = [ch for ch in REQUIRED_CHANNELS if ch not in provided]
+            if missing:
+                raise ConfigError(
+                    f"sensors: no configured sensor provides {missing}; configured: "
+                    + ", ".join(f"{k}={s.name} ({', '.join(type(s).channels)})"
+                                for k, s in sensors.items()))
+            llm = self.build("llm_backend")
+            self._pipeline = Pipeline(
+                plume_source=plume, sensors=sensors, llm_backend=llm,
+                encoder=self.build("encoder"), retriever=self.build("retriever"),
+                policy=self.build("policy"), actuator=self.build("actuator"))
+            self._check_starts()
+        return self._pipeline
+
+    def _check_starts(self) -> None:
+        check_start_positions(self.run.episode.start, self.pipeline.plume_source.area)
+
+    # ------------------------------------------------------------------ running
+    def episode_spec(self) -> EpisodeSpec:
+        ep, area = self.run.episode, self.pipeline.plume_source.area
+        return EpisodeSpec.from_config(dt_s=self.run.dt_s, time_limit_s=ep.time_limit_s,
+                                       success_radius_m=ep.success_radius_m, unit_m=area.unit_m,
+                                       motion=self.run.motion, record_steps=self.run.output.records)
+
+    def start_poses(self, n_trials: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Start positions (N, 2) and headings (N,) of every trial, drawn up front so that trial
+        i starts at the same place whatever the batch size."""
+        st = self.run.episode.start
+        n = n_trials or self.run.episode.trials
+        if st.mode == StartMode.fixed:
+            pts = np.asarray(st.positions, dtype=float)
+            start = pts[np.arange(n) % len(pts)]
+        else:
+            rng = rng_for(self.run.seed, "episode.start")
+            start = np.stack([rng.uniform(*st.x_range, size=n), rng.uniform(*st.y_range, size=n)], 1)
+        return start, np.full(n, np.deg2rad(st.heading_deg))
+
+    def run_info(self) -> RunInfo:
+        return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.plume_source.area,
+                       n_trials=self.run.episode.trials, components=self.pipeline.components())
+
+    def run_trials(self, trial_ids: Sequence[int] | None = None) -> list[TrialResult]:
+        """Run the configured trials in batches; observers see every stage.
+
+        A KeyboardInterrupt stops the run after ``on_run_end(interrupted=True)``: the trials that
+        finished are in ``self.results`` (and on disk, if a recorder is registered).
+        """
+        pipeline, spec = self.pipeline, self.episode_spec()
+        start, heading = self.start_poses()
+        ids = np.arange(len(start)) if trial_ids is None else np.asarray(trial_ids)
+        size = self.run.episode.batch_size or len(ids)
+        info = self.run_info()
+        self.results: list[TrialResult] = []
+        collector = _Collector(self.results)
+        self.pm.register(collector)
+        hook = self.pm.hook
+        interrupted = False
+        try:
+            hook.on_run_start(run=info)
+            for lo in range(0, len(ids), size):
+                chunk = ids[lo: lo + size]
+                run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise
+        finally:
+            self.pm.unregister(collector)
+            self.results.sort(key=lambda r: r.trial)
+            hook.on_run_end(run=info, results=list(self.results), interrupted=interrupted)
+        return self.results
+
+    def close(self) -> None:
+        for component in reversed(list(self._components.values())):
+            try:
+                component.close()
+            except Exception:  # closing must not hide the run's own outcome
+                log.exception("closing %s failed", type(component).__name__)
+        self._components.clear()
+        self._pipeline = None
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class _Collector:
+    """Collects results as episodes end, so an interrupted run still has every finished trial."""
+
+    def __init__(self, into: list[TrialResult]) -> None:
+        self.into = into
+
+    @hookimpl
+    def on_episode_end(self, results: Sequence[TrialResult]) -> None:
+        self.into.extend(results)
+
+
+def check_start_positions(start: StartConfig, area: SearchArea) -> None:
+    """Raise ConfigError when a configured start position (or range) leaves the map."""
+    if start.mode == StartMode.fixed:
+        pts = np.asarray(start.positions, dtype=float)
+        bad = pts[~area.contains(pts)]
+        if len(bad):
+            raise ConfigError(f"episode.start.positions: {bad.tolist()} lie outside the map "
+                              f"({area.describe()})")
+    else:
+        corners = np.array([[start.x_range[0], start.y_range[0]],
+                            [start.x_range[1], start.y_range[1]]])
+        if not area.contains(corners).all():
+            raise ConfigError(
+                f"episode.start.x_range={list(start.x_range)}, y_range={list(start.y_range)} "
+                f"reach outside the map ({area.describe()}); choose ranges inside it")
