@@ -1,0 +1,173 @@
+"""Loop throughput: agent-steps per second of the full episode loop, on one core.
+
+Runs the real pipeline (windtunnel PIV plume, chemical + anemometer sensors, moth policy,
+kinematic actuator, the installed plugin manager's hooks) through ``Session.run_trials`` →
+``oslkit.loop.run_batch``, twice:
+
+* batch 1024: all episodes advance in lockstep (one ``run_batch`` call);
+* batch 1: the same 1024 episodes one after another (``episode.batch_size=1``, a Python loop
+  of 1024 ``run_batch`` calls): the hardware case, and the per-step overhead of the framework.
+
+An agent-step is one (robot, step) pair actually simulated: the sum of ``TrialResult.steps``.
+Frame generation and loading happen in a warm-up run that is not timed. Only the loop is timed:
+the ``evaluate`` task's file recorder and progress bar are not registered (they are I/O, not loop).
+
+Usage::
+
+    python benchmarks/loop_throughput.py                    # defaults: see --help
+    python benchmarks/loop_throughput.py --repeats 7 --records on
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core, one thread: set before numpy is imported (BLAS pools are sized at import time).
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+             "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+@dataclass
+class Measurement:
+    batch: int
+    records: bool
+    episodes: int
+    agent_steps: int
+    lockstep_steps: int
+    times_s: list[float]
+
+    @property
+    def best_rate(self) -> float:
+        return self.agent_steps / min(self.times_s)
+
+    @property
+    def median_rate(self) -> float:
+        return self.agent_steps / statistics.median(self.times_s)
+
+    @property
+    def worst_rate(self) -> float:
+        return self.agent_steps / max(self.times_s)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--episodes", type=int, default=1024,
+                   help="episodes per measurement (the lockstep batch size of the batched run)")
+    p.add_argument("--experiment", default="original_moth",
+                   help="experiment config to run (original_moth, flipped_moth)")
+    p.add_argument("--policy", default="moth", help="policy option (moth, moth_alternate)")
+    p.add_argument("--time-limit-s", type=float, default=400.0,
+                   help="episode time limit (s; one step per second)")
+    p.add_argument("--x-range", type=float, nargs=2, default=(100.0, 190.0),
+                   help="start x range (map units, cm)")
+    p.add_argument("--y-range", type=float, nargs=2, default=(-80.0, 80.0),
+                   help="start y range (map units, cm)")
+    p.add_argument("--records", choices=("on", "off", "both"), default="both",
+                   help="per-step columns (output.records): on is the default of a run")
+    p.add_argument("--batches", type=int, nargs="+", default=(1024, 1),
+                   help="batch sizes to measure (the ratio is first / last)")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats per measurement")
+    p.add_argument("--cpu", type=int, default=None,
+                   help="pin to this CPU (default: the first CPU this process may use; -1: no pin)")
+    p.add_argument("--cache-dir", default=None,
+                   help="plume frame cache (default: a temporary folder, removed at exit)")
+    p.add_argument("--profile", action="store_true",
+                   help="also print a cProfile of one run at the first batch size")
+    return p.parse_args(argv)
+
+
+def pin(cpu: int | None) -> str:
+    if cpu == -1 or not hasattr(os, "sched_setaffinity"):
+        return "not pinned"
+    cpu = min(os.sched_getaffinity(0)) if cpu is None else cpu
+    os.sched_setaffinity(0, {cpu})
+    return f"pinned to CPU {cpu}"
+
+
+def make_session(args: argparse.Namespace, cache_dir: str, batch: int, records: bool):
+    from oslkit import Session, compose
+
+    cfg = compose([
+        f"+experiment={args.experiment}", f"policy={args.policy}", f"cache_dir={cache_dir}",
+        f"episode.trials={args.episodes}", f"episode.batch_size={batch}",
+        f"episode.time_limit_s={args.time_limit_s}",
+        f"episode.start.x_range=[{args.x_range[0]},{args.x_range[1]}]",
+        f"episode.start.y_range=[{args.y_range[0]},{args.y_range[1]}]",
+        f"output.records={str(records).lower()}",
+    ])
+    return Session(cfg)
+
+
+def measure(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> Measurement:
+    with make_session(args, cache_dir, batch, records) as session:
+        results = session.run_trials()  # warm-up: loads (or generates) and caches the frames
+        steps = [r.steps for r in results]
+        times = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            again = session.run_trials()
+            times.append(time.perf_counter() - t0)
+            if [r.steps for r in again] != steps:
+                raise RuntimeError("the loop is not deterministic: step counts differ between runs")
+    return Measurement(batch, records, len(results), sum(steps), max(steps), times)
+
+
+def profile(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> None:
+    import cProfile
+    import pstats
+
+    with make_session(args, cache_dir, batch, records) as session:
+        session.run_trials()
+        prof = cProfile.Profile()
+        prof.enable()
+        session.run_trials()
+        prof.disable()
+    pstats.Stats(prof).sort_stats("tottime").print_stats(25)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    pinned = pin(args.cpu)
+    records_modes = {"on": [True], "off": [False], "both": [True, False]}[args.records]
+    with tempfile.TemporaryDirectory(prefix="oslkit-bench-") as tmp:
+        cache_dir = args.cache_dir or tmp
+        rows = [measure(args, cache_dir, b, r) for r in records_modes for b in args.batches]
+        if args.profile:
+            profile(args, cache_dir, args.batches[0], records_modes[0])
+
+    print(f"# loop throughput: {args.experiment}, policy={args.policy}, {args.episodes} episodes, "
+          f"time limit {args.time_limit_s:g} s, start x {args.x_range[0]:g}…{args.x_range[1]:g}, "
+          f"y {args.y_range[0]:g}…{args.y_range[1]:g}")
+    print(f"# Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
+          f"{os.cpu_count()} CPUs, {pinned}, 1 BLAS/OpenMP thread; best and median of "
+          f"{args.repeats} repeats")
+    head = (f"{'batch':>6} {'records':>7} {'agent-steps':>11} {'longest':>7} {'best s':>8} "
+            f"{'best steps/s':>13} {'median steps/s':>14} {'worst steps/s':>13}")
+    print(head)
+    print("-" * len(head))
+    for m in rows:
+        print(f"{m.batch:>6} {'on' if m.records else 'off':>7} {m.agent_steps:>11,} "
+              f"{m.lockstep_steps:>7} {min(m.times_s):>8.3f} {m.best_rate:>13,.0f} "
+              f"{m.median_rate:>14,.0f} {m.worst_rate:>13,.0f}")
+    if len(args.batches) > 1:
+        for r in records_modes:
+            sel = [m for m in rows if m.records == r]
+            print(f"ratio batch {sel[0].batch} / batch {sel[-1].batch} (records "
+                  f"{'on' if r else 'off'}, best): {sel[0].best_rate / sel[-1].best_rate:,.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
