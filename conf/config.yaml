@@ -15,7 +15,10 @@ defaults:
 
 hydra:
   job:
+    name: oslkit
     chdir: false
+  help:
+    app_name: oslkit
   run:
     dir: outputs/${experiment}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -23,13 +23,24 @@ class GridIndex:
         self.dx = float(x[1] - x[0]) if len(x) > 1 else 1.0
         self.dy = float(y[1] - y[0]) if len(y) > 1 else 1.0
         self.nx, self.ny = len(x), len(y)
+        # Padded flat layout used by FramePlume's lookups: a frame padded by one edge-replicated
+        # cell on every side, flattened. Reading the padded cell (iy + 1 + di, ix + 1 + dj)
+        # equals reading the clipped cell (clip(iy + di), clip(ix + dj)), so the 3 × 3
+        # neighbourhood needs no clipping of its own: it is the centre's flat index plus offsets.
+        self.padded_shape = (self.ny + 2, self.nx + 2)
+        width = self.nx + 2
+        self._flat_center = width + 1
+        self._flat_offsets = np.array([di * width + dj for di in (-1, 0, 1) for dj in (-1, 0, 1)],
+                                      dtype=np.intp)
 
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) integer indices (B,) of the cells nearest to positions (B, 2)."""
         ix = np.rint((xy[..., 0] - self.x0) / self.dx).astype(np.intp)
         iy = np.rint((xy[..., 1] - self.y0) / self.dy).astype(np.intp)
-        np.clip(ix, 0, self.nx - 1, out=ix)
-        np.clip(iy, 0, self.ny - 1, out=iy)
+        # np.maximum/np.minimum rather than np.clip: identical on integers, and np.clip's Python
+        # wrapper costs several µs per call, which is most of a batch-1 lookup
+        np.minimum(np.maximum(ix, 0, out=ix), self.nx - 1, out=ix)
+        np.minimum(np.maximum(iy, 0, out=iy), self.ny - 1, out=iy)
         return iy, ix
 
     _OFFSETS = np.array([-1, 0, 1], dtype=np.intp)
@@ -41,24 +52,48 @@ class GridIndex:
         ix3 = np.clip(ix[:, None, None] + self._OFFSETS[None, None, :], 0, self.nx - 1)
         return np.broadcast_to(iy3, (len(iy), 3, 3)), np.broadcast_to(ix3, (len(ix), 3, 3))
 
+    def padded_flat(self, xy: np.ndarray) -> np.ndarray:
+        """Flat indices (B,) of the nearest cells in the padded layout (see ``pad``)."""
+        iy, ix = self.cells(xy)
+        flat = iy * self.padded_shape[1]
+        flat += ix
+        flat += self._flat_center
+        return flat
+
+    def padded_neighborhood_flat(self, flat: np.ndarray) -> np.ndarray:
+        """Flat padded indices (9, B) of the 3 × 3 neighbourhoods (row-major: row offsets −1, 0,
+        +1, each over column offsets −1, 0, +1) of the cells at padded flat indices ``flat``."""
+        return self._flat_offsets[:, None] + flat
+
+    def pad(self, frames: np.ndarray) -> np.ndarray:
+        """Frames (T, ny, nx, …) as the padded flat lookup table (T, (ny+2)·(nx+2), …), float64
+        so that gathers need no conversion."""
+        width = [(0, 0), (1, 1), (1, 1)] + [(0, 0)] * (frames.ndim - 3)
+        padded = np.pad(frames.astype(np.float64), width, mode="edge")
+        return padded.reshape((len(frames), -1) + frames.shape[3:])
+
 
 class FramePlume(PlumeSource):
     """A plume source that replays gridded frames: concentration (T, ny, nx) and a wind
     :class:`VectorFrames`. Step k reads frame k mod T. Subclasses load or generate the frames
     in :meth:`_load` (called on first use, so ``area`` stays cheap)."""
 
-    _frames: tuple[np.ndarray, VectorFrames, np.ndarray] | None = None
+    _frames: tuple[np.ndarray, VectorFrames] | None = None
 
     def _load(self) -> tuple[np.ndarray, VectorFrames]:
         """Return (concentration (T, ny, nx) float32, wind frames on the same grid)."""
         raise NotImplementedError
 
-    def _ensure(self) -> tuple[np.ndarray, VectorFrames, np.ndarray]:
+    def _ensure(self) -> tuple[np.ndarray, VectorFrames]:
         if self._frames is None:
             conc, wind = self._load()
             self._index = GridIndex(wind.x, wind.y)
             self._scale = float(np.max(conc)) if conc.size and np.max(conc) > 0 else 1.0
-            self._frames = (conc, wind, np.stack([wind.u, wind.v], axis=-1))
+            # Lookup tables for the per-step reads (see GridIndex.pad): concentration
+            # (T, cells) and wind (T, cells, 2), float64 and edge-padded.
+            self._conc_table = self._index.pad(conc)
+            self._wind_table = self._index.pad(np.stack([wind.u, wind.v], axis=-1))
+            self._frames = (conc, wind)
         return self._frames
 
     @property
@@ -80,22 +115,25 @@ class FramePlume(PlumeSource):
         return self._scale
 
     def concentration(self, xy: np.ndarray, step: int) -> np.ndarray:
-        conc = self._ensure()[0]
-        iy, ix = self._index.cells(xy)
-        return conc[step % len(conc)][iy, ix].astype(np.float64)
+        self._ensure()
+        table = self._conc_table
+        return table[step % len(table)].take(self._index.padded_flat(xy))
 
     def neighborhood(self, xy: np.ndarray, step: int) -> np.ndarray:
-        conc = self._ensure()[0]
-        iy, ix = self._index.neighborhood_cells(xy)
-        return conc[step % len(conc)][iy, ix].astype(np.float64)
+        self._ensure()
+        table = self._conc_table
+        flat9 = self._index.padded_neighborhood_flat(self._index.padded_flat(xy))
+        # gathered as (9, B) so that each neighbour is one contiguous row (the chemical sensor
+        # sums them row by row); returned as the (B, 3, 3) view the interface promises
+        return table[step % len(table)].take(flat9).T.reshape(-1, 3, 3)
 
     def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
-        _, _, uv = self._ensure()
-        iy, ix = self._index.cells(xy)
-        return uv[step % len(uv)][iy, ix].astype(np.float64)
+        self._ensure()
+        table = self._wind_table
+        return table[step % len(table)][self._index.padded_flat(xy)]
 
     def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        conc, wind, _ = self._ensure()
+        conc, wind = self._ensure()
         field = conc.mean(axis=0) if step < 0 else conc[step % len(conc)]
         return wind.x, wind.y, field
 

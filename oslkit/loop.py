@@ -107,7 +107,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     hook = hook if hook is not None else _NoHooks()
     plume, policy, actuator = pipeline.plume_source, pipeline.policy, pipeline.actuator
     area = plume.area
-    source = area.source
+    source_x, source_y = (float(c) for c in area.source)
     batch = len(start)
     trial_ids = np.asarray(trial_ids)
 
@@ -117,15 +117,18 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     state = actuator.reset(np.asarray(start, dtype=np.float64), np.asarray(heading_rad, dtype=np.float64))
     hook.on_episode_start(trial_ids=trial_ids, state=state)
 
+    # One table (rows, B, columns) holds the trajectory (columns x, y) and, with record_steps,
+    # the other step columns. Row k of a robot holds what it sensed and did at step k; its last
+    # row holds only its final position (the rest of that row is set to NaN when it ends).
+    # Rows past a robot's end are never read, so the table needs no NaN fill (np.empty).
+    names = STEP_COLUMNS if spec.record_steps else STEP_COLUMNS[:2]
     rows = spec.max_steps + 1
-    trajectory = np.full((rows, batch, 2), np.nan)
-    trajectory[0] = state.position
-    columns: dict[str, np.ndarray] = {}
-    if spec.record_steps:
-        columns = {name: np.full((rows, batch), np.nan) for name in STEP_COLUMNS}
+    table = np.empty((rows, batch, len(names)))
+    table[0, :, 0], table[0, :, 1] = state.position[:, 0], state.position[:, 1]
+    info_columns: dict[str, np.ndarray] = {}
     distance_units = np.zeros(batch)
     steps_taken = np.zeros(batch, dtype=np.int64)
-    outcome = np.full(batch, Outcome.RUNNING.value, dtype=object)
+    outcome = np.zeros(batch, dtype=np.int8)  # an index into _OUTCOMES
     counters: dict[str, np.ndarray] = {}
     active = np.ones(batch, dtype=bool)
     results: list[TrialResult] = []
@@ -133,6 +136,8 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     for step in range(spec.max_steps):
         ids = np.flatnonzero(active)
         full = len(ids) == batch
+        # While every robot is active, write with a slice: faster than the fancy index `ids`.
+        sel: slice | np.ndarray = slice(None) if full else ids
         hook.on_step_start(step=step, state=state, agent_ids=ids)
         pose = state if full else RobotState(state.position[ids], state.heading_rad[ids])
 
@@ -163,31 +168,32 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         hook.on_step_end(step=step, observation=obs, decision=decision, command=command, state=state)
 
         # bookkeeping, vectorised over the active robots
-        distance_units[ids] += np.hypot(*(new_position - old_position).T)
-        steps_taken[ids] = step + 1
-        trajectory[step + 1, ids] = new_position
+        new_x, new_y = new_position[:, 0], new_position[:, 1]
+        distance_units[sel] += np.hypot(new_x - old_position[:, 0], new_y - old_position[:, 1])
+        steps_taken[sel] = step + 1
+        after = table[step + 1]
+        after[sel, 0], after[sel, 1] = new_x, new_y
         if spec.record_steps:
-            _record(columns, step, ids, obs, actions, command)
+            _record(table[step], sel, obs, actions, command)
             for key, value in decision.info.items():
-                _record_info(columns, counters, key, value, step, ids, rows, batch)
+                _record_info(info_columns, counters, key, value, step, ids, rows, batch)
 
-        dist = np.hypot(new_position[:, 0] - source[0], new_position[:, 1] - source[1])
-        success = dist <= spec.success_radius_units
-        out = ~area.contains(new_position) & ~success
-        timeout = ~(success | out) if step + 1 >= spec.max_steps else np.zeros(len(ids), bool)
-        ended = success | out | timeout
-        if not ended.any():
+        success = np.hypot(new_x - source_x, new_y - source_y) <= spec.success_radius_units
+        inside = area.contains(new_position)
+        last = step + 1 >= spec.max_steps
+        if not last and inside.all() and not success.any():
             continue
-        outcome[ids[success]] = Outcome.SUCCESS.value
-        outcome[ids[out]] = Outcome.OUT_OF_BOUNDS.value
-        outcome[ids[timeout]] = Outcome.TIMEOUT.value
+        out = ~inside & ~success
+        timeout = ~(success | out) if last else np.zeros(len(ids), bool)
+        ended = success | out | timeout
+        outcome[ids[success]] = _SUCCESS
+        outcome[ids[out]] = _OUT_OF_BOUNDS
+        outcome[ids[timeout]] = _TIMEOUT
         ended_ids = ids[ended]
         active[ended_ids] = False
-        if spec.record_steps:
-            columns["x"][step + 1, ended_ids] = trajectory[step + 1, ended_ids, 0]
-            columns["y"][step + 1, ended_ids] = trajectory[step + 1, ended_ids, 1]
-        finished = [_trial_result(b, trial_ids, outcome, steps_taken, distance_units, trajectory,
-                                  columns, counters, spec, area) for b in ended_ids]
+        after[ended_ids, 2:] = np.nan  # the last row holds the final position only
+        finished = _trial_results(ended_ids, step + 1, table, names, info_columns, trial_ids,
+                                  outcome, distance_units, counters, spec, area)
         hook.on_episode_end(results=finished)
         results.extend(finished)
         if not active.any():
@@ -195,18 +201,21 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     return sorted(results, key=lambda r: r.trial)
 
 
-def _record(columns: dict[str, np.ndarray], step: int, ids: np.ndarray, obs: Observation,
-            actions: np.ndarray, command: Command) -> None:
-    columns["x"][step, ids] = obs.position[:, 0]
-    columns["y"][step, ids] = obs.position[:, 1]
-    columns["heading_rad"][step, ids] = obs.heading_rad
-    columns["concentration"][step, ids] = obs.concentration
-    columns["concentration_norm"][step, ids] = obs.concentration_norm
-    columns["wind_u"][step, ids] = obs.wind_u
-    columns["wind_v"][step, ids] = obs.wind_v
-    columns["action"][step, ids] = actions
-    columns["command_heading_rad"][step, ids] = command.heading_rad
-    columns["speed_mps"][step, ids] = command.speed_mps
+#: outcome codes of run_batch's bookkeeping (an int8 array is cheaper per step than an object one)
+_OUTCOMES = (Outcome.RUNNING, Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
+_SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 1, 2, 3
+
+#: STEP_COLUMNS after x and y, in table order (x and y are written with the trajectory)
+_RECORDED = STEP_COLUMNS[2:]
+
+
+def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions: np.ndarray,
+            command: Command) -> None:
+    """Write one step's columns (all but x, y) into ``row`` (B, columns) at robots ``sel``."""
+    values = (obs.heading_rad, obs.concentration, obs.concentration_norm, obs.wind_u, obs.wind_v,
+              actions, command.heading_rad, command.speed_mps)
+    for j, value in enumerate(values, start=2):
+        row[sel, j] = value
 
 
 def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray], key: str,
@@ -221,16 +230,29 @@ def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray]
         counters.setdefault(key, np.zeros(batch, dtype=np.int64))[ids] += arr
 
 
-def _trial_result(b: int, trial_ids: np.ndarray, outcome: np.ndarray, steps: np.ndarray,
-                  distance_units: np.ndarray, trajectory: np.ndarray,
-                  columns: Mapping[str, np.ndarray], counters: Mapping[str, np.ndarray],
-                  spec: EpisodeSpec, area: Any) -> TrialResult:
-    n = int(steps[b])
-    path = trajectory[: n + 1, b].copy()
-    straight = float(np.hypot(*(path[0] - area.source))) * area.unit_m
-    return TrialResult(
-        trial=int(trial_ids[b]), outcome=Outcome(outcome[b]), steps=n, time_s=n * spec.dt_s,
-        distance_m=float(distance_units[b]) * area.unit_m, straight_line_m=straight,
-        start=path[0].copy(), final=path[-1].copy(), trajectory=path,
-        columns={k: v[: n + 1, b].copy() for k, v in columns.items()},
-        counters={k: int(v[b]) for k, v in counters.items()})
+def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tuple[str, ...],
+                   info_columns: Mapping[str, np.ndarray], trial_ids: np.ndarray,
+                   outcome: np.ndarray, distance_units: np.ndarray,
+                   counters: Mapping[str, np.ndarray], spec: EpisodeSpec,
+                   area: Any) -> list[TrialResult]:
+    """The results of the robots ``ended_ids``, which all ended after ``n`` steps.
+
+    Their rows are gathered from the table in one go, as (robots, columns, n + 1) so that every
+    column of a trial is contiguous; each result's arrays are views of that block.
+    """
+    block = np.ascontiguousarray(table[: n + 1, ended_ids].transpose(1, 2, 0))
+    paths = np.ascontiguousarray(block[:, :2].transpose(0, 2, 1))  # (robots, n + 1, 2)
+    starts, finals = paths[:, 0].copy(), paths[:, -1].copy()
+    straight_m = np.hypot(starts[:, 0] - area.source_x, starts[:, 1] - area.source_y) * area.unit_m
+    distance_m = distance_units[ended_ids] * area.unit_m
+    record = len(names) > 2
+    results = []
+    for e, b in enumerate(ended_ids):
+        columns = dict(zip(names, block[e])) if record else {}
+        columns.update({k: v[: n + 1, b].copy() for k, v in info_columns.items()})
+        results.append(TrialResult(
+            trial=int(trial_ids[b]), outcome=_OUTCOMES[outcome[b]], steps=n, time_s=n * spec.dt_s,
+            distance_m=float(distance_m[e]), straight_line_m=float(straight_m[e]),
+            start=starts[e], final=finals[e], trajectory=paths[e], columns=columns,
+            counters={k: int(v[b]) for k, v in counters.items()}))
+    return results

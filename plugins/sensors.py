@@ -41,8 +41,23 @@ class ChemicalSensor(Sensor):
         nb = self.plume.neighborhood(state.position, step)
         if self.config.noise_std > 0:
             nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
-        norm = np.clip(nb.mean(axis=(1, 2)) / self.plume.concentration_scale, 0.0, 1.0)
+        norm = np.clip(_mean9(nb) / self.plume.concentration_scale, 0.0, 1.0)
         return {"concentration": nb[:, 1, 1], "neighborhood": nb, "concentration_norm": norm}
+
+
+def _mean9(nb: np.ndarray) -> np.ndarray:
+    """``nb.mean(axis=(1, 2))`` of (B, 3, 3) readings, bit for bit, about 3× faster at B = 1024.
+
+    A reduction over a 9-long inner axis runs numpy's inner loop once per robot; nine
+    whole-batch adds run it nine times in all. The adds follow numpy's own (pairwise) order for
+    9 values, ((c0 + c1) + (c2 + c3)) + ((c4 + c5) + (c6 + c7)), then + c8, so the result is
+    identical to ``mean``'s.
+    """
+    c = [nb[:, i, j] for i in range(3) for j in range(3)]
+    total = ((c[0] + c[1]) + (c[2] + c[3])) + ((c[4] + c[5]) + (c[6] + c[7]))
+    total += c[8]
+    total /= 9
+    return total
 
 
 @dataclass

@@ -1,0 +1,161 @@
+"""Shared fixtures of the core test suite.
+
+* ``cache_dir``: one session-wide temporary cache, so generated wind-tunnel frames are made once
+  per test session and never land in the user's ``~/.cache`` or the repository.
+* ``make_session``: compose a config from overrides (as the command line would) and build a
+  :class:`oslkit.session.Session`; every session is closed at the end of the test.
+* ``run_cli``: run ``python -m oslkit …`` as a subprocess in a temporary working directory.
+* ``FakePlugin``: a plugin object (for a fresh plugin manager) that registers given classes.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Callable, Iterator, Mapping, Sequence
+
+import pytest
+
+from oslkit import hookimpl
+
+
+@pytest.fixture(scope="session")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A cache folder shared by the whole test session (passed as ``cache_dir=…``)."""
+    return tmp_path_factory.mktemp("oslkit-cache")
+
+
+@pytest.fixture
+def make_session(cache_dir: Path) -> Iterator[Callable[..., object]]:
+    """``make_session(*overrides, run_dir=None, pm=None)`` → a built Session (closed on teardown).
+
+    The shared cache and ``output.progress=false`` come first, so a test's overrides win.
+    """
+    from oslkit.app import compose
+    from oslkit.session import Session
+
+    sessions: list[Session] = []
+
+    def _make(*overrides: str, run_dir: Path | None = None, pm=None) -> Session:
+        cfg = compose([f"cache_dir={cache_dir}", "output.progress=false", *overrides])
+        session = Session(cfg, run_dir=run_dir, pm=pm)
+        sessions.append(session)
+        return session
+
+    yield _make
+    for session in sessions:
+        session.close()
+
+
+def cli_env(cache_dir: Path) -> dict[str, str]:
+    """The environment of a CLI subprocess: UTF-8 output, the test cache, no colour codes."""
+    env = dict(os.environ)
+    env.update(PYTHONIOENCODING="utf-8", OSLKIT_CACHE_DIR=str(cache_dir), NO_COLOR="1",
+               PYTHONUNBUFFERED="1")
+    return env
+
+
+def _default_sigint() -> None:
+    # A child of a shell job may inherit SIGINT as ignored, and Python then never raises
+    # KeyboardInterrupt; restore the default so the Ctrl-C test sees what a terminal user sees.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def run_cli(tmp_path: Path, cache_dir: Path) -> Callable[..., tuple[int, str, str]]:
+    """``run_cli(*args, cwd=None, timeout=300, cache=True)`` → (returncode, stdout, stderr).
+
+    Runs in ``tmp_path`` by default; ``cache=True`` appends ``cache_dir=<the test cache>`` (leave
+    it off for subcommands such as ``plugins``, which take no overrides).
+    """
+
+    def _run(*args: str, cwd: Path | None = None, timeout: float = 300,
+             cache: bool = True) -> tuple[int, str, str]:
+        argv = [sys.executable, "-m", "oslkit", *args]
+        if cache:
+            argv.append(f"cache_dir={cache_dir}")
+        proc = subprocess.run(argv, cwd=cwd or tmp_path, env=cli_env(cache_dir),
+                              capture_output=True, text=True, encoding="utf-8",
+                              timeout=timeout, preexec_fn=_default_sigint)
+        return proc.returncode, proc.stdout, proc.stderr
+
+    return _run
+
+
+@pytest.fixture
+def start_cli(tmp_path: Path, cache_dir: Path) -> Iterator[Callable[..., subprocess.Popen]]:
+    """``start_cli(*args)`` → a running ``python -m oslkit`` Popen (killed on teardown)."""
+    procs: list[subprocess.Popen] = []
+
+    def _start(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+        proc = subprocess.Popen([sys.executable, "-m", "oslkit", *args, f"cache_dir={cache_dir}"],
+                                cwd=cwd or tmp_path, env=cli_env(cache_dir),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                encoding="utf-8", preexec_fn=_default_sigint)
+        procs.append(proc)
+        return proc
+
+    yield _start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            proc.communicate(timeout=30)
+        except Exception:  # teardown must not mask the test's own failure
+            pass
+
+
+class FakePlugin:
+    """A plugin object registering ``components`` ({kind: {name: cls}}) under ``name``.
+
+    pluggy names a registered object after its ``__name__``, so errors can be checked for it.
+    """
+
+    def __init__(self, name: str, components: Mapping[str, Mapping[str, type]]) -> None:
+        self.__name__ = name
+        self.components = components
+
+    def _register(self, kind: str, register: Callable[[str, type], None]) -> None:
+        for name, cls in self.components.get(kind, {}).items():
+            register(name, cls)
+
+    @hookimpl
+    def register_policies(self, register):
+        self._register("policy", register)
+
+    @hookimpl
+    def register_sensors(self, register):
+        self._register("sensor", register)
+
+
+@pytest.fixture
+def fake_plugin() -> type[FakePlugin]:
+    return FakePlugin
+
+
+def data_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV file, as dicts keyed by its header."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture
+def read_csv() -> Callable[[Path], list[dict[str, str]]]:
+    return data_rows
+
+
+def overrides_fixed_start(positions: Sequence[Sequence[float]]) -> list[str]:
+    """Overrides that start trial i at ``positions[i % len(positions)]``."""
+    pts = ",".join(f"[{x:g},{y:g}]" for x, y in positions)
+    return ["episode.start.mode=fixed", f"episode.start.positions=[{pts}]",
+            f"episode.trials={len(positions)}"]
+
+
+@pytest.fixture
+def fixed_start() -> Callable[[Sequence[Sequence[float]]], list[str]]:
+    return overrides_fixed_start

@@ -1,0 +1,67 @@
+"""Bad input through the real command line: exit status 2, a clear message, no traceback, and
+no output folder."""
+
+from __future__ import annotations
+
+import re
+from importlib import resources
+
+import pytest
+
+from oslkit_plugins.windtunnel import WindTunnelConfig
+from oslkit.types import SearchArea
+
+
+def _map() -> str:
+    c = WindTunnelConfig()
+    return SearchArea(c.x_min, c.x_max, c.y_min, c.y_max, c.source_x, c.source_y,
+                      c.unit_m).describe()
+
+
+def _experiments() -> list[str]:
+    folder = resources.files("oslkit.conf") / "experiment"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+# (overrides, patterns the error message must match)
+CASES = {
+    "unknown-plugin": (["policy=mothh"], [r"'mothh'", r"\bmoth\b"]),
+    "misspelt-key": (["policy.treshold=1"],
+                     [r"policy\.treshold", r"Did you mean 'policy\.threshold'",
+                      r"cast_side", r"sweep_steps", r"threshold"]),
+    "negative-speed": (["motion.speed_mps=-1"], [r"motion\.speed_mps", r"> 0", r"-1"]),
+    "string-threshold": (["policy.threshold=high"],
+                         [r"policy\.threshold", r"'high'", r"(?i)float"]),
+    "start-off-map": (["episode.start.mode=fixed", "episode.start.positions=[[500,0]]"],
+                      [r"episode\.start\.positions", r"500", r"outside", re.escape(_map())]),
+    "zero-success-radius": (["episode.success_radius_m=0"],
+                            [r"episode\.success_radius_m", r"> 0"]),
+    "unknown-experiment": (["+experiment=nope"],
+                           [r"'nope'", *[rf"\b{re.escape(e)}\b" for e in _experiments()]]),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_input_is_reported_clearly(run_cli, tmp_path, case):
+    overrides, patterns = CASES[case]
+    status, out, err = run_cli(*overrides)
+    assert status == 2, f"exit status {status}\nstdout:\n{out}\nstderr:\n{err}"
+    assert "Traceback" not in out + err
+    for pattern in patterns:
+        assert re.search(pattern, err), f"stderr does not match {pattern!r}:\n{err}"
+    assert err.startswith("oslkit: error:")
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
+
+
+def test_bad_sweep_point_is_reported_before_any_job(run_cli, tmp_path):
+    status, out, err = run_cli("--multirun", "policy=mothh,moth", "episode.trials=2")
+    assert status == 2 and "Traceback" not in out + err
+    assert re.search(r"'mothh'", err)
+    assert not (tmp_path / "multirun").exists()
+
+
+def test_unknown_top_level_key(run_cli, tmp_path):
+    status, out, err = run_cli("episod.trials=3")
+    assert status == 2 and "Traceback" not in out + err
+    assert "episod" in err and "episode" in err
+    assert not (tmp_path / "outputs").exists()

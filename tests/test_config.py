@@ -1,0 +1,84 @@
+"""Config composition: every shipped experiment and policy option composes and builds."""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import pytest
+from omegaconf import OmegaConf
+
+from oslkit.app import compose
+from oslkit.errors import ConfigError
+from oslkit.interfaces import Actuator, PlumeSource, Policy
+
+
+def shipped(group: str) -> list[str]:
+    """Option names of a config group in the installed package ``oslkit.conf``."""
+    folder = resources.files("oslkit.conf") / group
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def shipped_yaml(group: str, name: str):
+    return OmegaConf.create((resources.files("oslkit.conf") / group / f"{name}.yaml").read_text())
+
+
+EXPERIMENTS = shipped("experiment")
+POLICY_OPTIONS = shipped("policy")
+
+
+def test_the_package_ships_experiments():
+    assert {"original_moth", "flipped_moth"} <= set(EXPERIMENTS)
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_composes_and_builds(make_session, name):
+    session = make_session(f"+experiment={name}")
+    assert session.cfg.experiment == name  # every experiment labels its results
+    pipeline = session.pipeline
+    assert isinstance(pipeline.plume_source, PlumeSource)
+    assert isinstance(pipeline.policy, Policy)
+    assert isinstance(pipeline.actuator, Actuator)
+    assert set(pipeline.sensors) >= {"chemical", "anemometer"}
+    # what the experiment file sets is what the composed config holds
+    own = shipped_yaml("experiment", name)
+    for key in ("episode", "plume_source"):
+        for sub, value in (own.get(key) or {}).items():
+            assert session.cfg[key][sub] == value, f"{name}: {key}.{sub}"
+
+
+@pytest.mark.parametrize("name", POLICY_OPTIONS)
+def test_policy_option_composes_and_builds(make_session, name):
+    session = make_session(f"policy={name}")
+    policy = session.pipeline.policy
+    assert isinstance(policy, Policy)
+    own = shipped_yaml("policy", name)
+    for key, value in own.items():
+        if key != "defaults":
+            got = getattr(policy.config, key)
+            assert getattr(got, "value", got) == value, f"policy={name}: {key}"
+
+
+def test_experiment_overrides_still_apply(make_session):
+    session = make_session("+experiment=flipped_moth", "episode.trials=3", "policy.threshold=2.5")
+    assert session.run.episode.trials == 3
+    assert session.pipeline.policy.config.threshold == 2.5
+    assert session.pipeline.plume_source.area.source_y < 0  # flipped: the source is mirrored
+
+
+def test_defaults_compose(cache_dir):
+    cfg = compose([f"cache_dir={cache_dir}"])
+    assert cfg.policy.name == "moth" and cfg.plume_source.name == "windtunnel"
+    assert cfg.task.name == "evaluate"
+
+
+@pytest.mark.parametrize("override,words", [
+    ("episode.trials=0", "episode.trials must be ≥ 1"),
+    ("dt_s=0", "dt_s must be > 0"),
+    ("policy.cast_side=0", "cast_side must be 1"),
+    ("plume_source.n_frames=0", "n_frames must be ≥ 1"),
+    ("sensors.chemical.noise_std=-1", "noise_std must be ≥ 0"),
+    ("episode.start.x_range=[100,500]", "reach outside the map"),
+])
+def test_bad_values_raise_config_errors(cache_dir, override, words):
+    with pytest.raises(ConfigError, match=words):
+        compose([f"cache_dir={cache_dir}", override])

@@ -1,0 +1,356 @@
+"""The third-party example plugin (examples/oslkit-example), installed for real.
+
+pip installs the example distribution into a temporary folder once per module; every check then
+runs oslkit in a subprocess with that folder on PYTHONPATH, so oslkit finds the plugin exactly as
+it would find a stranger's: through its entry points, with no change to oslkit. A few unit
+checks import the installed copy directly. ``cache_dir`` is the session-wide test cache
+(tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLE = REPO / "examples" / "oslkit-example"
+TIMEOUT_S = 180
+
+# A short, quiet run: no plot, no progress bar.
+QUIET = ["output.plot=false", "output.progress=false"]
+
+
+# Exits non-zero, saying why, when this environment cannot build a wheel without the network.
+_CAN_BUILD = """
+import importlib.util, sys
+if importlib.util.find_spec("setuptools") is None:
+    sys.exit(print("setuptools is not importable") or 1)
+import setuptools.command
+if (importlib.util.find_spec("setuptools.command.bdist_wheel") is None
+        and importlib.util.find_spec("wheel") is None):
+    sys.exit(print("setuptools is older than 70.1 and the 'wheel' package is missing") or 1)
+# last: looking pip up switches off setuptools' distutils shim
+if importlib.util.find_spec("pip") is None:
+    sys.exit(print("pip is not installed") or 1)
+"""
+
+
+def _tail(text: str, n: int = 3000) -> str:
+    return text[-n:] if len(text) > n else text
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The example installed with pip into a temporary target folder (built from a copy, so the
+    build's egg-info and build/ folders never land in the repository)."""
+    # Probe in a subprocess: importing setuptools here would patch distutils in the test process.
+    probe = subprocess.run([sys.executable, "-c", _CAN_BUILD], capture_output=True, text=True,
+                           timeout=TIMEOUT_S)
+    if probe.returncode != 0:
+        pytest.skip("pip cannot build the example offline without build isolation: "
+                    + (probe.stdout.strip() or probe.stderr.strip()[-300:]))
+    base = tmp_path_factory.mktemp("example_plugin")
+    source = base / "src"
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns(
+        "build", "*.egg-info", "__pycache__"))
+    target = base / "site"
+    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
+           "--no-index", "--disable-pip-version-check", "--no-input", "--quiet",
+           "--target", str(target), str(source)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=base)
+    assert proc.returncode == 0, (f"pip could not install the example (exit {proc.returncode}):\n"
+                                  f"{_tail(proc.stdout)}\n{_tail(proc.stderr)}")
+    assert (target / "oslkit_example" / "__init__.py").exists(), "pip installed no package"
+    return target
+
+
+def _env(target: Path, cache_dir: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(target)] + (
+        [env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    # check_registered builds the default plume too: keep its frames in the test cache
+    env.update(OSLKIT_CACHE_DIR=str(cache_dir), PYTHONIOENCODING="utf-8", NO_COLOR="1")
+    env.pop("HYDRA_FULL_ERROR", None)
+    return env
+
+
+def _python(args: list[str], target: Path, cache_dir: Path, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True,
+                          encoding="utf-8", timeout=TIMEOUT_S, cwd=cwd,
+                          env=_env(target, cache_dir))
+
+
+def _oslkit(args: list[str], target: Path, cache_dir: Path, cwd: Path) -> subprocess.CompletedProcess:
+    return _python(["-m", "oslkit", *args], target, cache_dir, cwd)
+
+
+def _ok(proc: subprocess.CompletedProcess, what: str) -> None:
+    assert proc.returncode == 0, (f"{what} exited {proc.returncode}\n--- stdout ---\n"
+                                  f"{_tail(proc.stdout)}\n--- stderr ---\n{_tail(proc.stderr)}")
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    held = sorted(p.name for p in path.parent.iterdir()) if path.parent.is_dir() else "nothing"
+    assert path.exists(), f"{path.name} was not written ({path.parent} holds {held})"
+    with path.open(newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ------------------------------------------------------------------------- through the CLI
+def test_plugins_command_lists_the_example(installed: Path, cache_dir: Path, tmp_path: Path) -> None:
+    proc = _oslkit(["plugins"], installed, cache_dir, tmp_path)
+    _ok(proc, "python -m oslkit plugins")
+    rows = {line.split()[0]: line for line in proc.stdout.splitlines() if line.strip()}
+    assert "oslkit_example" in rows, f"the example plugin is not listed:\n{proc.stdout}"
+    main = rows["oslkit_example"]
+    assert "oslkit-example 0.1.0" in main, f"distribution and version missing: {main!r}"
+    for provided in ("plume_source: gaussian", "policy: zigzag", "sensor: noisy_chemical"):
+        assert provided in main, f"{provided!r} missing from {main!r}"
+    fence = rows.get("oslkit_example_geofence", "")
+    assert "oslkit-example 0.1.0" in fence and "sensor: geofence" in fence, (
+        f"the geofence plugin is not listed as expected:\n{proc.stdout}")
+
+
+def test_experiment_with_the_example_components(installed: Path, cache_dir: Path,
+                                                tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    proc = _oslkit(["policy=zigzag", "plume_source=gaussian", "episode.trials=5",
+                    "episode.start.x_range=[150,250]", "episode.start.y_range=[-20,20]",
+                    f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}", *QUIET],
+                   installed, cache_dir, tmp_path)
+    _ok(proc, "the zigzag/gaussian experiment")
+    trials = _rows(run_dir / "trials.csv")
+    assert len(trials) == 5, f"expected 5 trials, got {len(trials)}: {trials}"
+    successes = sum(int(r["success"]) for r in trials)
+    assert successes >= 1, f"no zigzag trial found the Gaussian source: {trials}"
+    config = (run_dir / "config.yaml").read_text(encoding="utf-8")
+    assert "name: gaussian" in config and "name: zigzag" in config, config
+
+
+def test_packaged_experiment_config_via_config_dir(installed: Path, cache_dir: Path,
+                                                   tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    proc = _oslkit(["-cd", str(EXAMPLE / "conf"), "+experiment=gaussian_zigzag",
+                    "episode.trials=3", f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}",
+                    *QUIET], installed, cache_dir, tmp_path)
+    _ok(proc, "+experiment=gaussian_zigzag from --config-dir")
+    assert len(_rows(run_dir / "trials.csv")) == 3
+    config = (run_dir / "config.yaml").read_text(encoding="utf-8")
+    assert "experiment: gaussian_zigzag" in config and "name: geofence" in config, config
+
+
+def test_geofence_acts_only_when_configured(installed: Path, cache_dir: Path,
+                                            tmp_path: Path) -> None:
+    # Starts near the top edge: outside the plume, the widening zigzag leaves the area.
+    common = ["policy=zigzag", "plume_source=gaussian", "episode.trials=6",
+              "episode.time_limit_s=150", "episode.start.x_range=[100,190]",
+              "episode.start.y_range=[80,95]", f"cache_dir={cache_dir}", *QUIET]
+    free, fenced = tmp_path / "free", tmp_path / "fenced"
+    proc = _oslkit([*common, f"hydra.run.dir={free}"], installed, cache_dir, tmp_path)
+    _ok(proc, "the run without a geofence")
+    proc = _oslkit([*common, f"hydra.run.dir={fenced}", "+sensor@sensors.fence=geofence",
+                    "sensors.fence.max_speed_mps=0.02"], installed, cache_dir, tmp_path)
+    _ok(proc, "the run with a geofence")
+
+    free_trials, fenced_trials = _rows(free / "trials.csv"), _rows(fenced / "trials.csv")
+    free_speed = max(float(r["speed_mps"]) for r in _rows(free / "steps.csv") if r["speed_mps"])
+    fenced_speed = max(float(r["speed_mps"]) for r in _rows(fenced / "steps.csv") if r["speed_mps"])
+    # Without the sensor in the config the installed veto hook changes nothing ...
+    assert free_speed > 0.02, f"unfenced run never exceeded 0.02 m/s (max {free_speed})"
+    assert any(r["outcome"] == "out_of_bounds" for r in free_trials), (
+        f"precondition: some unfenced robot should leave the area: {free_trials}")
+    # ... and with it, speeds are clamped and no robot leaves the area.
+    assert fenced_speed <= 0.02 + 1e-9, f"geofence let {fenced_speed} m/s through (limit 0.02)"
+    assert not any(r["outcome"] == "out_of_bounds" for r in fenced_trials), fenced_trials
+
+
+# Contract checks of the example's components through oslkit.testing.check_registered, on a
+# session whose registry holds the example's registrations plus only what the run config needs,
+# so a broken or unconfigurable component of some other installed plugin cannot fail this test.
+_CONTRACTS = """
+import json
+from oslkit.app import compose
+from oslkit.registry import REGISTRABLE_KINDS, Registry
+from oslkit.session import Session
+from oslkit.testing import check_registered
+
+OURS = {"oslkit_example", "oslkit_example_geofence"}
+cfg = compose(["output.progress=false", "plume_source=gaussian", "policy=zigzag"])
+session = Session(cfg)
+needed = {(slot, str(cfg[slot].name)) for slot in
+          ("task", "plume_source", "encoder", "retriever", "llm_backend", "policy", "actuator")}
+needed |= {("sensor", str(node.name)) for node in cfg.sensors.values()}
+only = Registry()
+for kind in REGISTRABLE_KINDS:
+    for reg in session.registry.entries(kind):
+        if reg.plugin in OURS or (kind, reg.name) in needed:
+            only.add(kind, reg.name, reg.cls, plugin=reg.plugin,
+                     distribution=reg.distribution, version=reg.version)
+with Session(cfg, pm=session.pm, registry=only) as checked_session:
+    print(json.dumps(check_registered(session=checked_session)))
+"""
+
+
+def test_contract_checks_cover_the_example(installed: Path, cache_dir: Path, tmp_path: Path) -> None:
+    proc = _python(["-c", _CONTRACTS], installed, cache_dir, tmp_path)
+    _ok(proc, "check_registered() over the example's components")
+    checked = json.loads(proc.stdout.strip().splitlines()[-1])
+    for name in ("plume_source:gaussian", "policy:zigzag", "sensor:noisy_chemical",
+                 "sensor:geofence"):
+        assert name in checked, f"{name} was not checked; checked: {checked}"
+
+
+# ------------------------------------------------------------------------- the installed code
+@pytest.fixture
+def example(installed: Path, monkeypatch: pytest.MonkeyPatch):
+    """The installed ``oslkit_example`` package, imported from the pip target folder."""
+    monkeypatch.syspath_prepend(str(installed))
+    import oslkit_example
+
+    assert Path(oslkit_example.__file__).is_relative_to(installed), oslkit_example.__file__
+    return oslkit_example
+
+
+def _context(slot: str, **components):
+    from oslkit.interfaces import BuildContext
+
+    return BuildContext(slot=slot, rng=np.random.default_rng(0), components=components)
+
+
+def test_gaussian_plume_matches_the_formula(example) -> None:
+    from oslkit.testing import check_plume_source
+    from oslkit_example.gaussian import GaussianConfig, GaussianPlumeSource
+
+    cfg = GaussianConfig()
+    plume = GaussianPlumeSource(cfg, _context("plume_source"))
+    check_plume_source(plume)
+    s_units, y_units = 100.0, 7.0
+    s, y = s_units * cfg.unit_m, y_units * cfg.unit_m
+    sy, sz = cfg.sigma_y0_m + cfg.spread_y * s, cfg.sigma_z0_m + cfg.spread_z * s
+    # ground-level release and sensor: the reflection doubles the 1/(2π σy σz U) term
+    expected = (cfg.emission_rate_gps / (math.pi * sy * sz * cfg.wind_speed_mps)
+                * math.exp(-y ** 2 / (2 * sy ** 2)))
+    xy = np.array([[cfg.source_x + s_units, cfg.source_y + y_units],
+                   [cfg.source_x + s_units, cfg.source_y - y_units]])
+    c = plume.concentration(xy, 0)
+    assert c[0] == pytest.approx(expected, rel=1e-12) and c[1] == pytest.approx(c[0])
+    at_source = plume.concentration(np.array([[cfg.source_x, cfg.source_y]]), 0)[0]
+    assert plume.concentration_scale == pytest.approx(at_source)
+    far = np.array([[-1e4, 5e3], [cfg.x_max, cfg.y_min]])  # wind is defined off the map too
+    assert np.array_equal(plume.wind(far, 3), [[cfg.wind_speed_mps, 0.0]] * 2)
+    assert np.array_equal(plume.concentration(xy, 0), plume.concentration(xy, 99))
+
+
+def test_gaussian_elevated_release_peaks_downwind(example) -> None:
+    from oslkit_example.gaussian import GaussianConfig, GaussianPlumeSource
+
+    plume = GaussianPlumeSource(GaussianConfig(source_height_m=0.2), _context("plume_source"))
+    x = np.linspace(20, 300, 281)
+    centre = plume.concentration(np.stack([x, np.zeros_like(x)], 1), 0)
+    assert np.argmax(centre) > 0, "an elevated release should touch down downwind"
+    assert plume.concentration_scale == pytest.approx(centre.max(), rel=1e-3)
+
+
+@pytest.mark.parametrize("kwargs", [dict(wind_speed_mps=0.0), dict(source_x=-5.0),
+                                    dict(x_min=10.0, x_max=5.0), dict(spread_y=-0.1)])
+def test_gaussian_config_rejects_bad_values(example, kwargs) -> None:
+    from oslkit_example.gaussian import GaussianConfig
+
+    with pytest.raises(ValueError):
+        GaussianConfig(**kwargs)
+
+
+def _obs(c_norm, ids):
+    from oslkit.testing import make_observation
+    from oslkit.types import Observation
+
+    n = len(ids)
+    base = make_observation(n)
+    c = np.asarray(c_norm, dtype=float)
+    return Observation(step=0, time_s=0.0, agent_ids=np.asarray(ids), position=base.position,
+                       heading_rad=base.heading_rad, concentration=c, concentration_norm=c,
+                       wind_u=base.wind_u, wind_v=base.wind_v)
+
+
+def test_zigzag_legs_alternate_and_state_is_per_robot(example) -> None:
+    from oslkit.testing import check_policy
+    from oslkit.types import Encoded, Retrieved
+    from oslkit_example.zigzag import SURGE, ZAG, ZIG, ZigzagConfig, ZigzagPolicy
+
+    policy = ZigzagPolicy(ZigzagConfig(leg_steps=4, leg_growth=1.0), _context("policy"))
+    check_policy(policy)
+    policy.reset(2)
+    seq = []
+    for step in range(10):  # robot 0 out of the plume throughout; robot 1 only every other step
+        ids = [0, 1] if step % 2 == 0 else [0]
+        d = policy.decide(_obs([0.0] * len(ids), ids), Encoded(), Retrieved.empty(len(ids)))
+        seq.append(int(d.actions[0]))
+    # a half leg (2 steps) to the first side, then full legs of 4, alternating
+    assert seq == [ZIG, ZIG, ZAG, ZAG, ZAG, ZAG, ZIG, ZIG, ZIG, ZIG]
+    d = policy.decide(_obs([0.5, 0.0], [0, 1]), Encoded(), Retrieved.empty(2))
+    # robot 1 has decided 5 times (2 ZIG, then ZAG ×3): its own counter, not robot 0's
+    assert d.actions.tolist() == [SURGE, ZAG]
+    d = policy.decide(_obs([0.0], [0]), Encoded(), Retrieved.empty(1))
+    assert d.actions.tolist() == [ZAG], "after a loss the first side alternates"
+
+
+def test_zigzag_tilted_legs_bring_their_own_action_set(example) -> None:
+    from oslkit.types import WIND_RELATIVE
+    from oslkit_example.zigzag import zigzag_actions
+
+    assert zigzag_actions(0.0) is WIND_RELATIVE
+    tilted = zigzag_actions(30.0)
+    heading = tilted.headings(np.array([0, 1, 2]), np.zeros(3))  # wind blowing towards +x
+    assert np.allclose(heading, [math.pi, math.radians(120), math.radians(-120)])
+
+
+def test_noisy_chemical_lags_per_robot(example) -> None:
+    from oslkit.testing import check_sensor
+    from oslkit.types import RobotState
+    from oslkit_example.gaussian import GaussianConfig, GaussianPlumeSource
+    from oslkit_example.sensors import NoisyChemicalConfig, NoisyChemicalSensor
+
+    plume = GaussianPlumeSource(GaussianConfig(), _context("plume_source"))
+    sensor = NoisyChemicalSensor(NoisyChemicalConfig(noise_fraction=0.0, time_constant_s=1.0),
+                                 _context("sensors.chemical", plume_source=plume))
+    check_sensor(sensor, plume.area)
+    sensor.reset(2)
+    far, near = [250.0, 90.0], [30.0, 0.0]
+    first = sensor.read(RobotState(np.array([far, far]), np.zeros(2)), 0, np.arange(2))
+    second = sensor.read(RobotState(np.array([near]), np.zeros(1)), 1, np.array([1]))
+    truth = plume.concentration(np.array([far, near]), 0)
+    assert first["concentration"][0] == pytest.approx(truth[0])  # the first reading is direct
+    gain = 1 - math.exp(-1.0)
+    assert second["concentration"][0] == pytest.approx(truth[0] + gain * (truth[1] - truth[0]))
+
+
+def test_geofence_limit_clamps_and_cuts(example) -> None:
+    from oslkit.types import Command
+    from oslkit_example.gaussian import GaussianConfig, GaussianPlumeSource
+    from oslkit_example.geofence import GeofenceConfig, GeofenceSensor
+
+    plume = GaussianPlumeSource(GaussianConfig(), _context("plume_source"))
+    fence = GeofenceSensor(GeofenceConfig(margin=5.0, max_speed_mps=0.03),
+                           _context("sensors.fence", plume_source=plume))
+    obs = _obs([0.0, 0.0], [0, 1])
+    obs = type(obs)(**{**obs.__dict__, "position": np.array([[150.0, 0.0], [7.0, 0.0]])})
+    slow = Command(heading_rad=np.array([0.0, np.pi]), speed_mps=np.array([0.02, 0.0]))
+    assert fence.limit(obs, slow) is None, "a command within the limits must pass unchanged"
+    fast = Command(heading_rad=np.array([0.0, np.pi]), speed_mps=np.array([0.04, 0.04]))
+    out = fence.limit(obs, fast)
+    # robot 0: clamped to 0.03 m/s; robot 1: would reach x = 4, the fence is at x = 5
+    assert out.speed_mps[0] == pytest.approx(0.03)
+    assert out.speed_mps[1] == pytest.approx(0.02)  # 2 map units of 1 cm in 1 s
+    assert out.heading_rad[1] == pytest.approx(np.pi)
+    assert fast.speed_mps.tolist() == [0.04, 0.04], "the proposed command must not be modified"
+    with pytest.raises(ValueError, match="no room"):
+        GeofenceSensor(GeofenceConfig(margin=150.0), _context("sensors.fence", plume_source=plume))
