@@ -23,22 +23,28 @@ class GridIndex:
         self.dx = float(x[1] - x[0]) if len(x) > 1 else 1.0
         self.dy = float(y[1] - y[0]) if len(y) > 1 else 1.0
         self.nx, self.ny = len(x), len(y)
-        # Padded flat layout used by FramePlume's lookups: a frame padded by one edge-replicated
-        # cell on every side, flattened. Reading the padded cell (iy + 1 + di, ix + 1 + dj)
-        # equals reading the clipped cell (clip(iy + di), clip(ix + dj)), so the 3 × 3
-        # neighbourhood needs no clipping of its own: it is the centre's flat index plus offsets.
+        # (2, 1) columns for computing both axes in one call per operation (see padded_flat)
+        self._origin = np.array([[self.x0], [self.y0]])
+        self._spacing = np.array([[self.dx], [self.dy]])
+        self._last = np.array([[self.nx - 1], [self.ny - 1]], dtype=np.intp)
+        # The padded layout of the lookup tables (see pad): a frame padded by one
+        # edge-replicated cell on every side, flattened row-major. Padded cell
+        # (iy + 1 + di, ix + 1 + dj) holds the value of cell (clip(iy + di), clip(ix + dj)), so a
+        # 3 × 3 neighbourhood is the centre's flat index plus constant offsets, with no clipping.
         self.padded_shape = (self.ny + 2, self.nx + 2)
         width = self.nx + 2
-        self._flat_center = width + 1
-        self._flat_offsets = np.array([di * width + dj for di in (-1, 0, 1) for dj in (-1, 0, 1)],
-                                      dtype=np.intp)
+        #: flat padded index of cell (iy, ix) = iy · width + ix + center
+        self.center = width + 1
+        #: (9, 1) flat padded indices of the neighbourhood of cell (0, 0), row-major
+        self.neighbor_offsets = np.array([[self.center + di * width + dj]
+                                          for di in (-1, 0, 1) for dj in (-1, 0, 1)], dtype=np.intp)
 
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(iy, ix) integer indices (B,) of the cells nearest to positions (B, 2)."""
         ix = np.rint((xy[..., 0] - self.x0) / self.dx).astype(np.intp)
         iy = np.rint((xy[..., 1] - self.y0) / self.dy).astype(np.intp)
         # np.maximum/np.minimum rather than np.clip: identical on integers, and np.clip's Python
-        # wrapper costs several µs per call, which is most of a batch-1 lookup
+        # wrapper costs several µs per call, which is much of a batch-1 lookup
         np.minimum(np.maximum(ix, 0, out=ix), self.nx - 1, out=ix)
         np.minimum(np.maximum(iy, 0, out=iy), self.ny - 1, out=iy)
         return iy, ix
@@ -53,21 +59,25 @@ class GridIndex:
         return np.broadcast_to(iy3, (len(iy), 3, 3)), np.broadcast_to(ix3, (len(ix), 3, 3))
 
     def padded_flat(self, xy: np.ndarray) -> np.ndarray:
-        """Flat indices (B,) of the nearest cells in the padded layout (see ``pad``)."""
-        iy, ix = self.cells(xy)
-        flat = iy * self.padded_shape[1]
-        flat += ix
-        flat += self._flat_center
+        """iy · (nx + 2) + ix (B,) for the nearest cells (iy, ix) of positions (B, 2): add
+        ``center`` for their flat index in the padded layout, ``neighbor_offsets`` for their
+        neighbourhoods'."""
+        if xy.dtype != np.float64 or xy.ndim != 2:
+            iy, ix = self.cells(xy)  # same arithmetic, in the input's own precision
+            return iy * self.padded_shape[1] + ix
+        # Both axes at once, as a C-ordered (2, B) array so every call runs one contiguous loop
+        # per axis; the arithmetic is that of cells(), element by element.
+        q = np.subtract(xy.T, self._origin, order="C")
+        q /= self._spacing
+        i = np.rint(q, out=q).astype(np.intp)
+        np.minimum(np.maximum(i, 0, out=i), self._last, out=i)
+        flat = i[1] * self.padded_shape[1]
+        flat += i[0]
         return flat
-
-    def padded_neighborhood_flat(self, flat: np.ndarray) -> np.ndarray:
-        """Flat padded indices (9, B) of the 3 × 3 neighbourhoods (row-major: row offsets −1, 0,
-        +1, each over column offsets −1, 0, +1) of the cells at padded flat indices ``flat``."""
-        return self._flat_offsets[:, None] + flat
 
     def pad(self, frames: np.ndarray) -> np.ndarray:
         """Frames (T, ny, nx, …) as the padded flat lookup table (T, (ny+2)·(nx+2), …), float64
-        so that gathers need no conversion."""
+        so that reads need no conversion."""
         width = [(0, 0), (1, 1), (1, 1)] + [(0, 0)] * (frames.ndim - 3)
         padded = np.pad(frames.astype(np.float64), width, mode="edge")
         return padded.reshape((len(frames), -1) + frames.shape[3:])
@@ -89,12 +99,25 @@ class FramePlume(PlumeSource):
             conc, wind = self._load()
             self._index = GridIndex(wind.x, wind.y)
             self._scale = float(np.max(conc)) if conc.size and np.max(conc) > 0 else 1.0
-            # Lookup tables for the per-step reads (see GridIndex.pad): concentration
-            # (T, cells) and wind (T, cells, 2), float64 and edge-padded.
+            # Lookup tables for the per-step reads, float64 and edge-padded (GridIndex.pad):
+            # concentration (T, cells) and wind (T, cells, 2).
             self._conc_table = self._index.pad(conc)
             self._wind_table = self._index.pad(np.stack([wind.u, wind.v], axis=-1))
+            self._cells_cache: tuple[np.ndarray, np.ndarray] | None = None
             self._frames = (conc, wind)
         return self._frames
+
+    def _cells(self, xy: np.ndarray) -> np.ndarray:
+        """GridIndex.padded_flat(xy), remembered for the last positions: in a loop step the
+        chemical sensor and the anemometer look up the same positions. The cache is checked by
+        value (a copy is kept), so a caller that changes its array in place gets fresh cells."""
+        cached = self._cells_cache
+        if cached is not None and cached[0].shape == xy.shape and xy.dtype == np.float64 \
+                and (cached[0] == xy).all():
+            return cached[1]
+        flat = self._index.padded_flat(xy)
+        self._cells_cache = (np.array(xy, dtype=np.float64), flat) if xy.dtype == np.float64 else None
+        return flat
 
     @property
     def concentration_frames(self) -> np.ndarray:
@@ -117,20 +140,21 @@ class FramePlume(PlumeSource):
     def concentration(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
         table = self._conc_table
-        return table[step % len(table)].take(self._index.padded_flat(xy))
+        return table[step % len(table)].take(self._cells(xy) + self._index.center)
 
     def neighborhood(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
         table = self._conc_table
-        flat9 = self._index.padded_neighborhood_flat(self._index.padded_flat(xy))
-        # gathered as (9, B) so that each neighbour is one contiguous row (the chemical sensor
-        # sums them row by row); returned as the (B, 3, 3) view the interface promises
+        flat9 = self._index.neighbor_offsets + self._cells(xy)
+        # gathered as (9, B), so each neighbour is one contiguous row (the chemical sensor adds
+        # them row by row); returned as the (B, 3, 3) view the interface promises
         return table[step % len(table)].take(flat9).T.reshape(-1, 3, 3)
 
     def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
         table = self._wind_table
-        return table[step % len(table)][self._index.padded_flat(xy)]
+        # take(axis=0) copies whole (u, v) rows: several times faster than fancy indexing
+        return table[step % len(table)].take(self._cells(xy) + self._index.center, axis=0)
 
     def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         conc, wind = self._ensure()

@@ -107,7 +107,6 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     hook = hook if hook is not None else _NoHooks()
     plume, policy, actuator = pipeline.plume_source, pipeline.policy, pipeline.actuator
     area = plume.area
-    source_x, source_y = (float(c) for c in area.source)
     batch = len(start)
     trial_ids = np.asarray(trial_ids)
 
@@ -117,26 +116,24 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     state = actuator.reset(np.asarray(start, dtype=np.float64), np.asarray(heading_rad, dtype=np.float64))
     hook.on_episode_start(trial_ids=trial_ids, state=state)
 
-    # One table (rows, B, columns) holds the trajectory (columns x, y) and, with record_steps,
+    # One table (B, rows, columns) holds the trajectory (columns x, y) and, with record_steps,
     # the other step columns. Row k of a robot holds what it sensed and did at step k; its last
     # row holds only its final position (the rest of that row is set to NaN when it ends).
-    # Rows past a robot's end are never read, so the table needs no NaN fill (np.empty).
+    # Rows past a robot's end are never read, so the table needs no NaN fill (np.empty). Robot-
+    # major, so that the rows of a finished robot are one contiguous block to copy out.
     names = STEP_COLUMNS if spec.record_steps else STEP_COLUMNS[:2]
-    rows = spec.max_steps + 1
-    table = np.empty((rows, batch, len(names)))
-    table[0, :, 0], table[0, :, 1] = state.position[:, 0], state.position[:, 1]
+    table = np.empty((batch, spec.max_steps + 1, len(names)))
+    table[:, 0, :2] = state.position
     info_columns: dict[str, np.ndarray] = {}
-    distance_units = np.zeros(batch)
-    steps_taken = np.zeros(batch, dtype=np.int64)
-    outcome = np.zeros(batch, dtype=np.int8)  # an index into _OUTCOMES
     counters: dict[str, np.ndarray] = {}
-    active = np.ones(batch, dtype=bool)
+    distance_units = np.zeros(batch)
+    outcome = np.zeros(batch, dtype=np.int8)  # an index into _OUTCOMES
+    ids = np.arange(batch)  # the active robots, ascending
     results: list[TrialResult] = []
 
     for step in range(spec.max_steps):
-        ids = np.flatnonzero(active)
         full = len(ids) == batch
-        # While every robot is active, write with a slice: faster than the fancy index `ids`.
+        # While every robot is active, index with a slice: cheaper than the fancy index `ids`.
         sel: slice | np.ndarray = slice(None) if full else ids
         hook.on_step_start(step=step, state=state, agent_ids=ids)
         pose = state if full else RobotState(state.position[ids], state.heading_rad[ids])
@@ -170,18 +167,17 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         # bookkeeping, vectorised over the active robots
         new_x, new_y = new_position[:, 0], new_position[:, 1]
         distance_units[sel] += np.hypot(new_x - old_position[:, 0], new_y - old_position[:, 1])
-        steps_taken[sel] = step + 1
-        after = table[step + 1]
-        after[sel, 0], after[sel, 1] = new_x, new_y
+        after = table[:, step + 1]
+        after[sel, :2] = new_position
         if spec.record_steps:
-            _record(table[step], sel, obs, actions, command)
+            _record(table[:, step], sel, obs, actions, command)
             for key, value in decision.info.items():
-                _record_info(info_columns, counters, key, value, step, ids, rows, batch)
+                _record_info(info_columns, counters, key, value, step, ids, table.shape[1], batch)
 
-        success = np.hypot(new_x - source_x, new_y - source_y) <= spec.success_radius_units
+        success = _reached(new_x, new_y, area, spec.success_radius_units)
         inside = area.contains(new_position)
         last = step + 1 >= spec.max_steps
-        if not last and inside.all() and not success.any():
+        if not last and not success.any() and inside.all():
             continue
         out = ~inside & ~success
         timeout = ~(success | out) if last else np.zeros(len(ids), bool)
@@ -190,13 +186,13 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         outcome[ids[out]] = _OUT_OF_BOUNDS
         outcome[ids[timeout]] = _TIMEOUT
         ended_ids = ids[ended]
-        active[ended_ids] = False
+        ids = ids[~ended]
         after[ended_ids, 2:] = np.nan  # the last row holds the final position only
         finished = _trial_results(ended_ids, step + 1, table, names, info_columns, trial_ids,
                                   outcome, distance_units, counters, spec, area)
         hook.on_episode_end(results=finished)
         results.extend(finished)
-        if not active.any():
+        if not len(ids):
             break
     return sorted(results, key=lambda r: r.trial)
 
@@ -205,8 +201,20 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
 _OUTCOMES = (Outcome.RUNNING, Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
 _SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 1, 2, 3
 
-#: STEP_COLUMNS after x and y, in table order (x and y are written with the trajectory)
-_RECORDED = STEP_COLUMNS[2:]
+
+def _reached(x: np.ndarray, y: np.ndarray, area: Any, radius: float) -> np.ndarray:
+    """Mask of the positions within ``radius`` of the source: hypot(x − sx, y − sy) ≤ radius.
+
+    hypot is the costliest call of a step; since hypot(dx, dy) ≥ |dx| (also as computed),
+    it is evaluated only for the robots with |dx| ≤ radius, usually none.
+    """
+    dx = x - area.source_x
+    near = np.abs(dx) <= radius
+    if not near.any():
+        return near
+    reached = np.zeros_like(near)
+    reached[near] = np.hypot(dx[near], y[near] - area.source_y) <= radius
+    return reached
 
 
 def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions: np.ndarray,
@@ -237,22 +245,26 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
                    area: Any) -> list[TrialResult]:
     """The results of the robots ``ended_ids``, which all ended after ``n`` steps.
 
-    Their rows are gathered from the table in one go, as (robots, columns, n + 1) so that every
-    column of a trial is contiguous; each result's arrays are views of that block.
+    Their rows are copied out of the table in one go; each result's arrays are views of the
+    copies: ``paths`` (robots, n + 1, 2) and ``block`` (robots, columns, n + 1), in which every
+    column of a trial is contiguous.
     """
-    block = np.ascontiguousarray(table[: n + 1, ended_ids].transpose(1, 2, 0))
-    paths = np.ascontiguousarray(block[:, :2].transpose(0, 2, 1))  # (robots, n + 1, 2)
+    record = len(names) > 2
+    rows = table[ended_ids, : n + 1]  # (robots, n + 1, columns)
+    paths = np.ascontiguousarray(rows[:, :, :2])  # no copy without step columns
+    block = np.ascontiguousarray(rows.transpose(0, 2, 1)) if record else None
     starts, finals = paths[:, 0].copy(), paths[:, -1].copy()
     straight_m = np.hypot(starts[:, 0] - area.source_x, starts[:, 1] - area.source_y) * area.unit_m
     distance_m = distance_units[ended_ids] * area.unit_m
-    record = len(names) > 2
     results = []
-    for e, b in enumerate(ended_ids):
+    for e, (b, trial, dist, straight) in enumerate(zip(ended_ids, trial_ids[ended_ids].tolist(),
+                                                       distance_m.tolist(), straight_m.tolist())):
         columns = dict(zip(names, block[e])) if record else {}
-        columns.update({k: v[: n + 1, b].copy() for k, v in info_columns.items()})
+        for key, col in info_columns.items():
+            columns[key] = col[: n + 1, b].copy()
         results.append(TrialResult(
-            trial=int(trial_ids[b]), outcome=_OUTCOMES[outcome[b]], steps=n, time_s=n * spec.dt_s,
-            distance_m=float(distance_m[e]), straight_line_m=float(straight_m[e]),
-            start=starts[e], final=finals[e], trajectory=paths[e], columns=columns,
+            trial=trial, outcome=_OUTCOMES[outcome[b]], steps=n, time_s=n * spec.dt_s,
+            distance_m=dist, straight_line_m=straight, start=starts[e], final=finals[e],
+            trajectory=paths[e], columns=columns,
             counters={k: int(v[b]) for k, v in counters.items()}))
     return results

@@ -27,7 +27,8 @@ from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observa
 
 __all__ = [
     "check_actuator", "check_encoder", "check_llm_backend", "check_plume_source", "check_policy",
-    "check_registered", "check_retriever", "check_sensor", "make_observation", "random_positions",
+    "check_registered", "check_retriever", "check_sensor", "contract_node", "make_observation",
+    "random_positions",
 ]
 
 
@@ -183,6 +184,22 @@ def check_actuator(actuator: Actuator, area: SearchArea, n: int = 5) -> None:
 
 
 # ---------------------------------------------------------------------------- everything
+def contract_node(kind: str, name: str, cls: type, workdir: Any) -> Any:
+    """The config a contract check builds ``cls`` with: its defaults, merged with what the
+    class's optional ``contract_example(workdir)`` classmethod returns. A component that cannot
+    work without user input (a data file's path) provides that method, writing any example
+    input it needs under ``workdir``."""
+    node = OmegaConf.structured(schema_for(kind, name, cls))
+    example = getattr(cls, "contract_example", None)
+    if example is not None:
+        from pathlib import Path
+
+        folder = Path(workdir) / "contract" / f"{kind}.{name}"
+        folder.mkdir(parents=True, exist_ok=True)
+        node = OmegaConf.merge(node, example(folder))
+    return node
+
+
 def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any = None) -> list[str]:
     """Build every registered component of ``kinds`` (default: all) with its default config and
     run its contract check. Returns the ``kind:name`` list checked."""
@@ -210,7 +227,7 @@ def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any =
     try:
         for kind in kinds:
             for reg in registry.entries(kind):
-                node = OmegaConf.structured(schema_for(kind, reg.name, reg.cls))
+                node = contract_node(kind, reg.name, reg.cls, session.cache_dir)
                 component = session.build(f"contract.{kind}.{reg.name}", kind, node)
                 try:
                     checks[kind](component)

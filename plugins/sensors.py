@@ -46,15 +46,16 @@ class ChemicalSensor(Sensor):
 
 
 def _mean9(nb: np.ndarray) -> np.ndarray:
-    """``nb.mean(axis=(1, 2))`` of (B, 3, 3) readings, bit for bit, about 3× faster at B = 1024.
+    """``nb.mean(axis=(1, 2))`` of (B, 3, 3) readings, bit for bit, in 5 whole-batch adds.
 
-    A reduction over a 9-long inner axis runs numpy's inner loop once per robot; nine
-    whole-batch adds run it nine times in all. The adds follow numpy's own (pairwise) order for
-    9 values, ((c0 + c1) + (c2 + c3)) + ((c4 + c5) + (c6 + c7)), then + c8, so the result is
-    identical to ``mean``'s.
+    numpy reduces a 9-long axis with one short inner loop per robot, which is slow for large
+    batches. Adding whole rows in numpy's own pairwise order for 9 values,
+    ((c0 + c1) + (c2 + c3)) + ((c4 + c5) + (c6 + c7)) + c8, gives the identical result.
     """
-    c = [nb[:, i, j] for i in range(3) for j in range(3)]
-    total = ((c[0] + c[1]) + (c[2] + c[3])) + ((c[4] + c[5]) + (c[6] + c[7]))
+    c = nb.reshape(len(nb), 9).T  # (9, B); a view for the (9, B)-backed arrays of FramePlume
+    pairs = c[0:8:2] + c[1:8:2]  # c0 + c1, c2 + c3, c4 + c5, c6 + c7
+    total = pairs[0::2] + pairs[1::2]
+    total = total[0] + total[1]
     total += c[8]
     total /= 9
     return total

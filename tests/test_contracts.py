@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
 from oslkit import testing
-from oslkit.config import schema_for
 from oslkit.interfaces import Policy
 from oslkit.plugins import make_plugin_manager
 from oslkit.registry import Registry
@@ -23,7 +21,7 @@ def check_one(session, kind: str, name: str) -> None:
     """Build one registered component with its default config and run its contract check."""
     reg = session.registry.get(kind, name)
     area = session.build("plume_source").area  # sensors and actuators read the plume source
-    node = OmegaConf.structured(schema_for(kind, name, reg.cls))
+    node = testing.contract_node(kind, name, reg.cls, session.cache_dir)
     component = session.build(f"contract.{kind}.{name}", kind, node)
     checks = {
         "plume_source": testing.check_plume_source,

@@ -36,3 +36,4 @@ episode:
     x_range: [-35.0, -5.0]
     y_range: [150.0, 210.0]
     heading_deg: -90
+    positions: []

@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import PivDataError, PivFileError
 from .raw import RawFrame, grid_from_points
-from .text import parse_table, read_text, split_row
+from .text import data_block, parse_table, read_text, split_row
 from .units import normalise_length_unit, normalise_velocity_unit, parse_duration_s
 
 __all__ = ["read_davis_txt", "read_vc7"]
@@ -95,7 +95,8 @@ _HEADER = re.compile(r"#\s*DaVis\s+(\S+)\s+(\S+)\s+(.*)", re.I)
 
 
 def read_davis_txt(path: Path) -> list[RawFrame]:
-    lines = read_text(path).splitlines()
+    text = read_text(path)
+    lines = text[:65536].splitlines()[:2]
     m = _HEADER.match(lines[0].strip()) if lines else None
     if not m:
         raise PivFileError(path, "expected a '#DaVis <version> 2D-vector …' header", line=1)
@@ -114,7 +115,7 @@ def read_davis_txt(path: Path) -> list[RawFrame]:
     if len(lines) > 1 and lines[1].strip() and not re.match(r"\s*[-+.\d]", lines[1]):
         names = [n.lower() for n in split_row(lines[1].replace('"', ""))]
         start = 2
-    data = parse_table(path, lines[start:], start + 1, min_columns=4)
+    data = parse_table(path, data_block(text, start), start + 1, min_columns=4)
     if len(data) != nx * ny:
         raise PivFileError(path, f"the header announces {ny} × {nx} = {nx * ny} vectors but the "
                                  f"file holds {len(data)} data rows"

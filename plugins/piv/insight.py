@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import PivFileError
 from .raw import RawFrame, grid_from_points
-from .text import parse_table, read_text
+from .text import data_block, parse_table, read_text
 from .units import normalise_length_unit, normalise_velocity_unit
 
 __all__ = ["read_insight", "parse_header"]
@@ -51,15 +51,16 @@ def parse_header(path: Path, header: str) -> tuple[list[tuple[str, str]], dict[s
 
 def read_insight(path: Path) -> list[RawFrame]:
     text = read_text(path)
-    lines = text.splitlines()
-    n_header = next((k for k, ln in enumerate(lines) if _is_data(ln)), len(lines))
-    header = " ".join(lines[:n_header])
+    # the header is the first few lines; only they are split (the data is parsed as one block)
+    head_lines = text[:65536].splitlines()
+    n_header = next((k for k, ln in enumerate(head_lines) if _is_data(ln)), len(head_lines))
+    header = " ".join(head_lines[:n_header])
     variables, aux, ni, nj = parse_header(path, header)
     names = [n.lower() for n, _ in variables]
     if len(variables) < 4:
         raise PivFileError(path, f"expected at least x, y, u, v in VARIABLES, found {names}",
                            line=1, field="VARIABLES")
-    data = parse_table(path, lines[n_header:], n_header + 1, n_columns=len(variables))
+    data = parse_table(path, data_block(text, n_header), n_header + 1, n_columns=len(variables))
     if ni and nj and len(data) != ni * nj:
         raise PivFileError(path, f"the header announces ZONE I={ni}, J={nj} = {ni * nj} vectors "
                                  f"but the file holds {len(data)} data rows"

@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import PivFileError
 from .raw import RawFrame, grid_from_points
-from .text import parse_table, read_text, split_row
+from .text import data_block, parse_table, read_text, split_row
 
 __all__ = ["read_openpiv"]
 
@@ -24,10 +24,10 @@ _INVALID_IF_NOT_POSITIVE = ("sig2noise", "s2n", "snr", "chc", "valid", "isvalid"
 
 
 def read_openpiv(path: Path) -> list[RawFrame]:
-    lines = read_text(path).splitlines()
+    text = read_text(path)
     names: list[str] | None = None
     start = 0
-    for k, line in enumerate(lines):
+    for k, line in enumerate(text[:65536].splitlines()):
         s = line.strip()
         if not s:
             continue
@@ -38,7 +38,7 @@ def read_openpiv(path: Path) -> list[RawFrame]:
             start = k + 1
             continue
         break
-    data = parse_table(path, lines[start:], start + 1, min_columns=4)
+    data = parse_table(path, data_block(text, start), start + 1, min_columns=4)
     if data.shape[1] > 6:
         raise PivFileError(path, f"expected 4 to 6 columns (x y u v [flags|mask|sig2noise] "
                                  f"[mask]), found {data.shape[1]}", line=start + 1)

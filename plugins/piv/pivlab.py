@@ -58,6 +58,10 @@ def _frame(path: Path, k: int, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: n
         raise PivFileError(path, "x and y do not form a rectangular grid", field=field)
     check_regular(path, gx, "x")
     check_regular(path, gy, "y")
+    if calibrated:
+        # PIVlab keeps pixels in its results and multiplies by calxy (m/px) and caluv
+        # (m/s per px/frame) on export; do the same
+        gx, gy, u, v = gx * calxy, gy * calxy, u * caluv, v * caluv
     frame = RawFrame(path, gx, gy, u, v, tv_arr != 0,
                      "m" if calibrated else "px", "m/s" if calibrated else "px/frame",
                      {"typevector": tv_arr},

@@ -153,6 +153,27 @@ class PivPlumeSource(FramePlume):
         # Read now, so a bad file or a source outside the field is reported at startup.
         self._ensure()
 
+    @classmethod
+    def contract_example(cls, workdir: Path) -> dict[str, Any]:
+        """Settings that build this source without user data (for oslkit.testing's contract
+        checks): a small synthetic jet, 3 frames in the npz layout, written into ``workdir``."""
+        from .layouts import write_npz
+
+        path = Path(workdir) / "example_jet.npz"
+        if not path.exists():
+            rng = np.random.default_rng(0)
+            x, y = np.arange(40) * 0.005, np.arange(30) * 0.005 - 0.075  # metres
+            gx, gy = np.meshgrid(x, y)
+            width = 0.01 + 0.1 * gx
+            u = 0.2 + 4.0 * np.exp(-(gy / width) ** 2) * np.sqrt(0.05 / (gx + 0.05))
+            u = u[None] + rng.normal(0, 0.05, (3,) + u.shape)
+            valid = np.ones(u.shape, bool)
+            valid[:, :3, -5:] = False  # a corner without vectors
+            frames = VectorFrames(x, y, u.astype(np.float32), np.zeros_like(u, np.float32),
+                                  valid, 1.0, "m/s", {"length_unit": "m"})
+            write_npz(path, frames, attrs={"source_x": 0.0, "source_y": 0.0})
+        return {"path": str(path)}
+
     @property
     def area(self) -> SearchArea:
         p = self._processed()
