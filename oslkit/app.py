@@ -41,8 +41,8 @@ _FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--info", "-i", "--config
                      "--config-name", "-cn", "--config-dir", "-cd", "--experimental-rerun",
                      "--shell-completion", "-sc"}
 _HANDS_OFF = {"--help", "-h", "--hydra-help", "--info", "-i", "--shell-completion", "-sc",
-              "--config-path", "-cp", "--config-name", "-cn", "--config-dir", "-cd",
-              "--experimental-rerun", "--version"}
+              "--config-path", "-cp", "--config-name", "-cn", "--experimental-rerun", "--version"}
+_CONFIG_DIR = {"--config-dir", "-cd"}
 
 
 def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry]:
@@ -54,9 +54,9 @@ def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry]:
 
 def compose(overrides: Sequence[str] = (), pm: PluginManager | None = None) -> DictConfig:
     """Compose a run config from overrides, as the command line would (Python API)."""
-    _, registry = _load(pm)
+    pm, registry = _load(pm)
     cfg = _compose(list(overrides))
-    _validate(cfg, registry)
+    _validate(cfg, registry, pm)
     return cfg
 
 
@@ -66,27 +66,41 @@ def _compose(overrides: list[str]) -> DictConfig:
         return hydra_compose(config_name=CONFIG_NAME, overrides=overrides)
 
 
-def _validate(cfg: DictConfig, registry: Registry) -> None:
+def _validate(cfg: DictConfig, registry: Registry, pm: PluginManager | None = None) -> None:
     """Everything that can be checked without running: component configs and the start poses."""
     from .session import Session, check_start_positions
 
-    with Session(cfg, run_dir=None, pm=None, registry=registry) as session:
+    with Session(cfg, run_dir=None, pm=pm, registry=registry) as session:
         check_start_positions(session.run.episode.start, session.build("plume_source").area)
 
 
 # ----------------------------------------------------------------------------- errors
-def _first_sweep_point(overrides: list[str]) -> list[str]:
-    """The overrides of a multirun's first job (sweeps replaced by their first value)."""
+#: at most this many sweep points are composed and checked before a multirun starts
+MAX_CHECKED_POINTS = 64
+
+
+def _sweep_points(overrides: list[str]) -> list[list[str]]:
+    """Override lists to check before a (multi)run: the first job's, then one per further value
+    of each sweep with the others at their first value — linear in the number of values, not
+    the size of the product, so a bad value anywhere in a sweep is reported before Hydra starts."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    point = []
-    for o in OverridesParser.create().parse_overrides(overrides):
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    values: list[list[str]] = []
+    for o in parsed:
         if o.is_sweep_override():
-            first = next(iter(o.sweep_string_iterator()))
-            point.append(f"{o.get_key_element()}={first}")
+            key = o.get_key_element()
+            values.append([f"{key}={v}" for v in o.sweep_string_iterator()])
         else:
-            point.append(o.input_line)
-    return point
+            values.append([o.input_line])
+    first = [v[0] for v in values]
+    points = [first]
+    for i, options in enumerate(values):
+        for option in options[1:]:
+            if len(points) >= MAX_CHECKED_POINTS:
+                return points
+            points.append(first[:i] + [option] + first[i + 1:])
+    return points
 
 
 def _key_of(exc: BaseException) -> str | None:
@@ -159,6 +173,13 @@ def _missing_option(text: str) -> str:
     return " ".join(ln for ln in lines if ln)
 
 
+def _job_hint(point: list[str], overrides: list[str]) -> str:
+    """For a sweep, say which job's overrides failed."""
+    if point == overrides or not any("," in o for o in overrides):
+        return ""
+    return f" (in the sweep job with: {' '.join(point)})"
+
+
 def _fail(message: str, status: int = 2) -> int:
     sys.stderr.write(f"oslkit: error: {message}\n")
     return status
@@ -195,15 +216,18 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         return _fail(str(exc))
     if not any(a.split("=", 1)[0] in _HANDS_OFF for a in argv):
         overrides = _positional(argv)
+        config_dir = _flag_value(argv, _CONFIG_DIR)
+        if config_dir:  # what -cd does for Hydra: one more config search-path entry
+            overrides = [f"hydra.searchpath=[file://{Path(config_dir).resolve()}]", *overrides]
+        point = overrides
         try:
-            point = _first_sweep_point(overrides)
-            cfg = _compose(point)
-            _validate(cfg, registry)
+            for point in _sweep_points(overrides):
+                _validate(_compose(point), registry, pm)
         except OslkitError as exc:
-            return _fail(str(exc))
+            return _fail(str(exc) + _job_hint(point, overrides))
         except (ConfigCompositionException, MissingConfigException, OverrideParseException,
                 OmegaConfBaseException) as exc:
-            return _fail(explain(exc, point if "point" in locals() else overrides))
+            return _fail(explain(exc, point) + _job_hint(point, overrides))
         finally:
             GlobalHydra.instance().clear()
 
@@ -220,6 +244,15 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
     finally:
         sys.argv = saved
     return 0
+
+
+def _flag_value(argv: list[str], names: set[str]) -> str | None:
+    for i, a in enumerate(argv):
+        if a in names and i + 1 < len(argv):
+            return argv[i + 1]
+        if "=" in a and a.split("=", 1)[0] in names:
+            return a.split("=", 1)[1]
+    return None
 
 
 def _positional(argv: list[str]) -> list[str]:

@@ -83,10 +83,34 @@ class GridIndex:
         return padded.reshape((len(frames), -1) + frames.shape[3:])
 
 
+def mean_of_nine(c: np.ndarray) -> np.ndarray:
+    """The mean over the first axis (9, …) of ``c``, bit for bit what ``np.mean`` gives over an
+    axis of 9 contiguous values, in five whole-array adds.
+
+    numpy's reduction over a short axis runs one inner loop per output element, which is slow
+    for large batches. Adding whole rows in numpy's own (pairwise) order for 9 values,
+    ((c0 + c1) + (c2 + c3)) + ((c4 + c5) + (c6 + c7)) + c8, then dividing by 9, gives the
+    identical result.
+    """
+    pairs = c[0:8:2] + c[1:8:2]  # c0 + c1, c2 + c3, c4 + c5, c6 + c7
+    quads = pairs[0::2] + pairs[1::2]
+    total = quads[0] + quads[1]
+    total += c[8]
+    total /= 9
+    return total
+
+
 class FramePlume(PlumeSource):
     """A plume source that replays gridded frames: concentration (T, ny, nx) and a wind
     :class:`VectorFrames`. Step k reads frame k mod T. Subclasses load or generate the frames
-    in :meth:`_load` (called on first use, so ``area`` stays cheap)."""
+    in :meth:`_load` (called on first use, so ``area`` stays cheap).
+
+    Reads gather from lookup tables built once from the frames (float64 and edge-padded, see
+    :meth:`GridIndex.pad`): concentration and wind, plus two per-cell values that simulated
+    sensors would otherwise compute for every robot at every step: the mean of the 3 × 3
+    neighbourhood and the wind speed (:meth:`neighborhood_with_mean`, :meth:`wind_with_speed`).
+    The tables take 40 bytes per cell and frame.
+    """
 
     _frames: tuple[np.ndarray, VectorFrames] | None = None
 
@@ -97,12 +121,13 @@ class FramePlume(PlumeSource):
     def _ensure(self) -> tuple[np.ndarray, VectorFrames]:
         if self._frames is None:
             conc, wind = self._load()
-            self._index = GridIndex(wind.x, wind.y)
+            index = GridIndex(wind.x, wind.y)
+            self._index = index
             self._scale = float(np.max(conc)) if conc.size and np.max(conc) > 0 else 1.0
-            # Lookup tables for the per-step reads, float64 and edge-padded (GridIndex.pad):
-            # concentration (T, cells) and wind (T, cells, 2).
-            self._conc_table = self._index.pad(conc)
-            self._wind_table = self._index.pad(np.stack([wind.u, wind.v], axis=-1))
+            self._conc_table = index.pad(conc)
+            self._wind_table = index.pad(np.stack([wind.u, wind.v], axis=-1))
+            self._mean_table = _neighborhood_mean_table(self._conc_table, index)
+            self._speed_table = np.hypot(self._wind_table[..., 0], self._wind_table[..., 1])
             self._cells_cache: tuple[np.ndarray, np.ndarray] | None = None
             self._frames = (conc, wind)
         return self._frames
@@ -110,7 +135,7 @@ class FramePlume(PlumeSource):
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         """GridIndex.padded_flat(xy), remembered for the last positions: in a loop step the
         chemical sensor and the anemometer look up the same positions. The cache is checked by
-        value (a copy is kept), so a caller that changes its array in place gets fresh cells."""
+        value against a copy, so a caller that changes its array in place gets fresh cells."""
         cached = self._cells_cache
         if cached is not None and cached[0].shape == xy.shape and xy.dtype == np.float64 \
                 and (cached[0] == xy).all():
@@ -144,11 +169,24 @@ class FramePlume(PlumeSource):
 
     def neighborhood(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
-        table = self._conc_table
-        flat9 = self._index.neighbor_offsets + self._cells(xy)
-        # gathered as (9, B), so each neighbour is one contiguous row (the chemical sensor adds
-        # them row by row); returned as the (B, 3, 3) view the interface promises
-        return table[step % len(table)].take(flat9).T.reshape(-1, 3, 3)
+        return self._neighborhood(step % len(self._conc_table), self._cells(xy))
+
+    def _neighborhood(self, frame: int, flat: np.ndarray) -> np.ndarray:
+        # gathered as (9, B), so each neighbour is one contiguous row; returned as the (B, 3, 3)
+        # view the interface promises
+        nine = self._conc_table[frame].take(self._index.neighbor_offsets + flat)
+        return nine.T.reshape(-1, 3, 3)
+
+    def neighborhood_with_mean(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(``neighborhood(xy, step)`` (B, 3, 3), its mean over the 9 cells (B,)); the mean is
+        bit for bit ``neighborhood(xy, step).mean(axis=(1, 2))``, read from a per-cell table."""
+        if type(self).neighborhood is not FramePlume.neighborhood:  # not what the table holds
+            nb = self.neighborhood(xy, step)
+            return nb, mean_of_nine(nb.reshape(len(nb), 9).T)
+        self._ensure()
+        frame, flat = step % len(self._conc_table), self._cells(xy)
+        return (self._neighborhood(frame, flat),
+                self._mean_table[frame].take(flat + self._index.center))
 
     def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
@@ -156,10 +194,34 @@ class FramePlume(PlumeSource):
         # take(axis=0) copies whole (u, v) rows: several times faster than fancy indexing
         return table[step % len(table)].take(self._cells(xy) + self._index.center, axis=0)
 
+    def wind_with_speed(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(``wind(xy, step)`` (B, 2), its speed (B,)); the speed is bit for bit
+        ``np.hypot(u, v)``, read from a per-cell table."""
+        if type(self).wind is not FramePlume.wind:  # not what the table holds
+            uv = self.wind(xy, step)
+            return uv, np.hypot(uv[:, 0], uv[:, 1])
+        self._ensure()
+        frame = step % len(self._wind_table)
+        flat = self._cells(xy) + self._index.center
+        return self._wind_table[frame].take(flat, axis=0), self._speed_table[frame].take(flat)
+
     def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         conc, wind = self._ensure()
         field = conc.mean(axis=0) if step < 0 else conc[step % len(conc)]
         return wind.x, wind.y, field
+
+
+def _neighborhood_mean_table(conc_table: np.ndarray, index: GridIndex) -> np.ndarray:
+    """Per-cell means of the 3 × 3 neighbourhoods, in the padded layout of ``conc_table``
+    (the padding cells are 0 and never read)."""
+    ny, nx = index.ny, index.nx
+    padded = conc_table.reshape((len(conc_table),) + index.padded_shape)
+    means = np.zeros_like(padded)
+    for f, frame in enumerate(padded):  # one frame at a time: 9 shifted copies of all frames is big
+        nine = np.stack([frame[1 + di: 1 + di + ny, 1 + dj: 1 + dj + nx]
+                         for di in (-1, 0, 1) for dj in (-1, 0, 1)])
+        means[f, 1: 1 + ny, 1: 1 + nx] = mean_of_nine(nine)
+    return means.reshape(conc_table.shape)
 
 
 def area_of(frames: VectorFrames, source_xy: tuple[float, float], unit_m: float) -> SearchArea:

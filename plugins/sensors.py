@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oslkit import hookimpl
+from oslkit.grid import FramePlume, mean_of_nine
 from oslkit.interfaces import PlumeSource, Sensor
 from oslkit.types import RobotState
 
@@ -38,27 +39,16 @@ class ChemicalSensor(Sensor):
         self.rng = context.rng
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
-        nb = self.plume.neighborhood(state.position, step)
-        if self.config.noise_std > 0:
-            nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
-        norm = np.clip(_mean9(nb) / self.plume.concentration_scale, 0.0, 1.0)
+        if self.config.noise_std == 0 and isinstance(self.plume, FramePlume):
+            # a grid plume has the neighbourhood means of its cells tabulated
+            nb, mean = self.plume.neighborhood_with_mean(state.position, step)
+        else:
+            nb = self.plume.neighborhood(state.position, step)
+            if self.config.noise_std > 0:
+                nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
+            mean = mean_of_nine(nb.reshape(len(nb), 9).T)  # = nb.mean(axis=(1, 2)), faster
+        norm = np.clip(mean / self.plume.concentration_scale, 0.0, 1.0)
         return {"concentration": nb[:, 1, 1], "neighborhood": nb, "concentration_norm": norm}
-
-
-def _mean9(nb: np.ndarray) -> np.ndarray:
-    """``nb.mean(axis=(1, 2))`` of (B, 3, 3) readings, bit for bit, in 5 whole-batch adds.
-
-    numpy reduces a 9-long axis with one short inner loop per robot, which is slow for large
-    batches. Adding whole rows in numpy's own pairwise order for 9 values,
-    ((c0 + c1) + (c2 + c3)) + ((c4 + c5) + (c6 + c7)) + c8, gives the identical result.
-    """
-    c = nb.reshape(len(nb), 9).T  # (9, B); a view for the (9, B)-backed arrays of FramePlume
-    pairs = c[0:8:2] + c[1:8:2]  # c0 + c1, c2 + c3, c4 + c5, c6 + c7
-    total = pairs[0::2] + pairs[1::2]
-    total = total[0] + total[1]
-    total += c[8]
-    total /= 9
-    return total
 
 
 @dataclass
@@ -91,15 +81,20 @@ class Anemometer(Sensor):
         self.rng = context.rng
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
-        uv = self.plume.wind(state.position, step)
         c = self.config
-        if c.speed_noise_mps > 0 or c.direction_noise_deg > 0:
-            speed = np.maximum(np.hypot(uv[:, 0], uv[:, 1])
-                               + self.rng.normal(0.0, c.speed_noise_mps, len(uv)), 0.0)
-            angle = np.arctan2(uv[:, 1], uv[:, 0]) + np.deg2rad(
-                self.rng.normal(0.0, c.direction_noise_deg, len(uv)))
-            uv = np.stack([speed * np.cos(angle), speed * np.sin(angle)], axis=1)
-        speed = np.hypot(uv[:, 0], uv[:, 1])
+        noisy = c.speed_noise_mps > 0 or c.direction_noise_deg > 0
+        if isinstance(self.plume, FramePlume) and not noisy:
+            # a grid plume has the wind speeds of its cells tabulated
+            uv, speed = self.plume.wind_with_speed(state.position, step)
+        else:
+            uv = self.plume.wind(state.position, step)
+            if noisy:
+                speed = np.maximum(np.hypot(uv[:, 0], uv[:, 1])
+                                   + self.rng.normal(0.0, c.speed_noise_mps, len(uv)), 0.0)
+                angle = np.arctan2(uv[:, 1], uv[:, 0]) + np.deg2rad(
+                    self.rng.normal(0.0, c.direction_noise_deg, len(uv)))
+                uv = np.stack([speed * np.cos(angle), speed * np.sin(angle)], axis=1)
+            speed = np.hypot(uv[:, 0], uv[:, 1])
         u, v = uv[:, 0], uv[:, 1]
         if c.min_speed_mps > 0:
             calm = speed < c.min_speed_mps

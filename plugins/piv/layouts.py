@@ -201,7 +201,7 @@ def _atomic(path: Path, write) -> None:
             os.unlink(tmp)
 
 
-def _layout_attrs(frames, scalars, attrs) -> dict[str, Any]:
+def _layout_attrs(frames, attrs: Mapping[str, Any]) -> dict[str, Any]:
     meta = {k: v for k, v in frames.metadata.items() if _jsonable(v)}
     out = {"length_unit": str(frames.metadata.get("length_unit", "")),
            "velocity_unit": frames.velocity_unit, "frame_dt_s": float(frames.frame_dt_s),
@@ -233,7 +233,7 @@ def write_npz(path: Path, frames, scalars: Mapping[str, np.ndarray] | None = Non
                                "v": frames.v.astype(np.float32), "valid": frames.valid,
                                "oslkit_piv_layout": np.int64(LAYOUT_VERSION)}
     payload.update({k: np.asarray(a, np.float32) for k, a in scalars.items()})
-    for key, value in _layout_attrs(frames, scalars, attrs).items():
+    for key, value in _layout_attrs(frames, attrs).items():
         payload[key] = np.asarray(value)
     saver = np.savez_compressed if compress else np.savez
 
@@ -250,7 +250,7 @@ def write_netcdf(path: Path, frames, scalars: Mapping[str, np.ndarray] | None = 
     from scipy.io import netcdf_file
 
     scalars, attrs = dict(scalars or {}), dict(attrs or {})
-    meta = _layout_attrs(frames, scalars, attrs)
+    meta = _layout_attrs(frames, attrs)
     length_unit = meta.pop("length_unit")
     velocity_unit = meta.pop("velocity_unit")
 

@@ -156,7 +156,7 @@ def test_source_outside_the_measured_area(tmp_path, capsys):
                    "plume_source.source_x=5", "plume_source.source_y=-1")
     assert rc == 2 and "Traceback" not in out
     assert "source (5, -1) lies outside the measured area" in out and str(folder) in out
-    from oslkit import Session, compose
+    from oslkit import compose
     with pytest.raises(PivConfigError, match="outside the measured area"):
         compose(["plume_source=piv", f"plume_source.path={folder}", f"cache_dir={tmp_path}",
                  "plume_source.source_x=0.5", "plume_source.source_y=3"])
