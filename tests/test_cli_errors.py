@@ -65,3 +65,28 @@ def test_unknown_top_level_key(run_cli, tmp_path):
     assert status == 2 and "Traceback" not in out + err
     assert "episod" in err and "episode" in err
     assert not (tmp_path / "outputs").exists()
+
+
+@pytest.mark.parametrize("sweep, pattern", [
+    (["policy=moth,mothh"], r"there is no policy named 'mothh'"),
+    (["policy.threshold=1,high"], r"policy\.threshold.*'high'"),
+    (["motion.speed_mps=0.04,-1", "policy.threshold=1,2"], r"motion\.speed_mps must be > 0"),
+])
+def test_bad_value_later_in_a_sweep_is_reported_before_any_job(run_cli, tmp_path, sweep, pattern):
+    status, out, err = run_cli("--multirun", *sweep, "episode.trials=2")
+    assert status == 2, f"exit status {status}\nstderr:\n{err}"
+    assert "Traceback" not in out + err
+    assert re.search(pattern, err), err
+    assert "in the sweep job with:" in err
+    assert not (tmp_path / "multirun").exists()
+
+
+def test_config_dir_runs_are_prevalidated_too(run_cli, tmp_path):
+    extra = tmp_path / "myconf" / "experiment"
+    extra.mkdir(parents=True)
+    (extra / "mine.yaml").write_text("# @package _global_\nexperiment: mine\nepisode:\n  trials: 2\n")
+    status, out, err = run_cli("-cd", str(tmp_path / "myconf"), "+experiment=mine", "policy.treshold=3")
+    assert status == 2 and "Did you mean 'policy.threshold'" in err, err
+    status, out, err = run_cli("-cd", str(tmp_path / "myconf"), "+experiment=mine", "output.plot=false")
+    assert status == 0, err
+    assert "| mine | 2 |" in out + err
