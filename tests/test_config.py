@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from importlib import resources
 
+import glob
+import os
+
 import pytest
 from omegaconf import OmegaConf
 
@@ -34,6 +37,9 @@ def test_the_package_ships_experiments():
 def test_experiment_composes_and_builds(make_session, name):
     session = make_session(f"+experiment={name}")
     assert session.cfg.experiment == name  # every experiment labels its results
+    data = session.cfg.plume_source.get("path")
+    if data and not glob.glob(str(data)) and not os.path.exists(str(data)):
+        pytest.skip(f"{name} reads measured data that is not here: {data}")
     pipeline = session.pipeline
     assert isinstance(pipeline.plume_source, PlumeSource)
     assert isinstance(pipeline.policy, Policy)

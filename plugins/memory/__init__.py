@@ -1,0 +1,1 @@
+"""Memory of experiences: embedders and the Qdrant retriever."""
