@@ -12,7 +12,9 @@ import numpy as np
 from .interfaces import PlumeSource
 from .types import SearchArea, VectorFrames
 
-__all__ = ["FramePlume", "GridIndex"]
+__all__ = ["FramePlume", "GridIndex", "mean_of_nine"]
+
+_FLOAT64 = np.dtype(np.float64)
 
 
 class GridIndex:
@@ -62,7 +64,7 @@ class GridIndex:
         """iy · (nx + 2) + ix (B,) for the nearest cells (iy, ix) of positions (B, 2): add
         ``center`` for their flat index in the padded layout, ``neighbor_offsets`` for their
         neighbourhoods'."""
-        if xy.dtype != np.float64 or xy.ndim != 2:
+        if xy.dtype is not _FLOAT64 or xy.ndim != 2:
             iy, ix = self.cells(xy)  # same arithmetic, in the input's own precision
             return iy * self.padded_shape[1] + ix
         # Both axes at once, as a C-ordered (2, B) array so every call runs one contiguous loop
@@ -128,20 +130,22 @@ class FramePlume(PlumeSource):
             self._wind_table = index.pad(np.stack([wind.u, wind.v], axis=-1))
             self._mean_table = _neighborhood_mean_table(self._conc_table, index)
             self._speed_table = np.hypot(self._wind_table[..., 0], self._wind_table[..., 1])
-            self._cells_cache: tuple[np.ndarray, np.ndarray] | None = None
+            self._cells_cache: tuple[tuple, np.ndarray] | None = None
             self._frames = (conc, wind)
         return self._frames
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         """GridIndex.padded_flat(xy), remembered for the last positions: in a loop step the
-        chemical sensor and the anemometer look up the same positions. The cache is checked by
-        value against a copy, so a caller that changes its array in place gets fresh cells."""
+        chemical sensor and the anemometer look up the same positions. The cache is keyed by
+        the positions' bytes, not the array object, so an array changed in place misses."""
+        if xy.dtype is not _FLOAT64:
+            return self._index.padded_flat(xy)
+        key = (xy.shape, xy.tobytes())
         cached = self._cells_cache
-        if cached is not None and cached[0].shape == xy.shape and xy.dtype == np.float64 \
-                and (cached[0] == xy).all():
+        if cached is not None and cached[0] == key:
             return cached[1]
         flat = self._index.padded_flat(xy)
-        self._cells_cache = (np.array(xy, dtype=np.float64), flat) if xy.dtype == np.float64 else None
+        self._cells_cache = (key, flat)
         return flat
 
     @property

@@ -72,8 +72,11 @@ class Component(ABC):
 
     #: The settings dataclass; also the Hydra schema of this component's config group option.
     Config: ClassVar[type] = NoConfig
-    #: The registered name (set by the registry when the class is registered).
+    #: The registered name (set on each built instance by the session).
     name: ClassVar[str] = ""
+    #: Config slots this component cannot work without (they must not be ``none``), e.g. an
+    #: LLM policy's ``("encoder", "llm_backend")``; checked at startup.
+    requires: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config: Any, context: BuildContext) -> None:
         self.config = config

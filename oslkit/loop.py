@@ -73,11 +73,30 @@ class EpisodeSpec:
                    record_steps=record_steps)
 
 
+class _NoHook:
+    """A hook caller without implementations."""
+
+    def __call__(self, **kwargs: Any) -> None:
+        return None
+
+    def get_hookimpls(self) -> list:
+        return []
+
+
 class _NoHooks:
     """Stands in for ``pm.hook`` when a batch runs without a plugin manager."""
 
     def __getattr__(self, name: str) -> Any:
-        return lambda **kwargs: None
+        return _NoHook()
+
+
+def _call(caller: Any, **kwargs: Any) -> Any:
+    """``caller(**kwargs)``, skipped (returning None, as pluggy would) while no plugin implements
+    the hook: a pluggy call costs microseconds even then, and the loop makes three per step."""
+    impls = getattr(caller, "get_hookimpls", None)
+    if impls is not None and not impls():
+        return None
+    return caller(**kwargs)
 
 
 def _check_decision(decision: Decision, n: int, policy: Policy) -> np.ndarray:
@@ -86,7 +105,7 @@ def _check_decision(decision: Decision, n: int, policy: Policy) -> np.ndarray:
         raise ContractError(f"policy {policy.name!r} returned actions of shape {actions.shape} "
                             f"and dtype {actions.dtype}; expected ({n},) integers")
     n_actions = decision.action_set.n
-    if n and (actions.min() < 0 or actions.max() >= n_actions):
+    if n and (np.minimum.reduce(actions) < 0 or np.maximum.reduce(actions) >= n_actions):
         raise ContractError(f"policy {policy.name!r} returned action ids outside 0…{n_actions - 1} "
                             f"({', '.join(decision.action_set.labels)}): {np.unique(actions)}")
     return actions
@@ -135,7 +154,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         full = len(ids) == batch
         # While every robot is active, index with a slice: cheaper than the fancy index `ids`.
         sel: slice | np.ndarray = slice(None) if full else ids
-        hook.on_step_start(step=step, state=state, agent_ids=ids)
+        _call(hook.on_step_start, step=step, state=state, agent_ids=ids)
         pose = state if full else RobotState(state.position[ids], state.heading_rad[ids])
 
         # sense
@@ -154,7 +173,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         actions = _check_decision(decision, len(ids), policy)
         # act
         command = command_for(decision, obs, spec.motion)
-        override = hook.override_command(observation=obs, command=command)
+        override = _call(hook.override_command, observation=obs, command=command)
         if override is not None:
             if np.shape(override.heading_rad) != (len(ids),):
                 raise ContractError("override_command returned a command of the wrong batch size")
@@ -162,11 +181,12 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         old_position = pose.position
         state = actuator.apply(command, ids)
         new_position = state.position if full else state.position[ids]
-        hook.on_step_end(step=step, observation=obs, decision=decision, command=command, state=state)
+        _call(hook.on_step_end, step=step, observation=obs, decision=decision, command=command,
+              state=state)
 
         # bookkeeping, vectorised over the active robots
-        new_x, new_y = new_position[:, 0], new_position[:, 1]
-        distance_units[sel] += np.hypot(new_x - old_position[:, 0], new_y - old_position[:, 1])
+        moved = new_position - old_position
+        distance_units[sel] += np.hypot(moved[:, 0], moved[:, 1])
         after = table[:, step + 1]
         after[sel, :2] = new_position
         if spec.record_steps:
@@ -174,7 +194,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
             for key, value in decision.info.items():
                 _record_info(info_columns, counters, key, value, step, ids, table.shape[1], batch)
 
-        success = _reached(new_x, new_y, area, spec.success_radius_units)
+        success = _reached(new_position, area, spec.success_radius_units)
         inside = area.contains(new_position)
         last = step + 1 >= spec.max_steps
         if not last and not success.any() and inside.all():
@@ -202,18 +222,18 @@ _OUTCOMES = (Outcome.RUNNING, Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TI
 _SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 1, 2, 3
 
 
-def _reached(x: np.ndarray, y: np.ndarray, area: Any, radius: float) -> np.ndarray:
-    """Mask of the positions within ``radius`` of the source: hypot(x − sx, y − sy) ≤ radius.
+def _reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
+    """Mask of the positions (B, 2) within ``radius`` of the source: hypot(dx, dy) ≤ radius.
 
-    hypot is the costliest call of a step; since hypot(dx, dy) ≥ |dx| (also as computed),
-    it is evaluated only for the robots with |dx| ≤ radius, usually none.
+    hypot is among the costliest calls of a step; since hypot(dx, dy) ≥ |dx| (also as
+    computed), it is evaluated only for the robots with |dx| ≤ radius, usually few.
     """
-    dx = x - area.source_x
+    dx = position[:, 0] - area.source_x
     near = np.abs(dx) <= radius
     if not near.any():
         return near
     reached = np.zeros_like(near)
-    reached[near] = np.hypot(dx[near], y[near] - area.source_y) <= radius
+    reached[near] = np.hypot(dx[near], position[near, 1] - area.source_y) <= radius
     return reached
 
 
@@ -222,6 +242,13 @@ def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions:
     """Write one step's columns (all but x, y) into ``row`` (B, columns) at robots ``sel``."""
     values = (obs.heading_rad, obs.concentration, obs.concentration_norm, obs.wind_u, obs.wind_v,
               actions, command.heading_rad, command.speed_mps)
+    try:
+        stacked = np.array(values, dtype=np.float64)  # (8, n): one write instead of eight
+    except ValueError:  # a value of another shape (e.g. a scalar speed from an override)
+        stacked = None
+    if stacked is not None and stacked.shape == (len(values), len(obs.agent_ids)):
+        row[sel, 2:] = stacked.T
+        return
     for j, value in enumerate(values, start=2):
         row[sel, j] = value
 

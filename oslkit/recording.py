@@ -8,6 +8,7 @@ crash keeps every trial it finished.
 from __future__ import annotations
 
 import csv
+import json
 import io
 import logging
 import os
@@ -22,7 +23,8 @@ from .hookspecs import hookimpl
 from .metrics import Summary, markdown_table, summarize, summary_cells, summary_markdown
 from .records import RunInfo, TrialResult
 
-__all__ = ["SweepSummary", "TrialRecorder", "atomic_write_text", "write_summary"]
+__all__ = ["DecisionRecorder", "SweepSummary", "TrialRecorder", "atomic_write_text", "read_decisions",
+           "write_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -170,3 +172,67 @@ def _num(value: str) -> Any:
         except ValueError:
             pass
     return value
+
+
+class DecisionRecorder:
+    """Observer that writes every decision's ``Decision.info`` to ``decisions.jsonl``, one JSON
+    object per robot and step (with its trial number), flushed each step. Policies whose
+    decisions carry no info (moth) produce no file."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = Path(run_dir) / "decisions.jsonl"
+        self._fh: Any = None
+        self._trials: np.ndarray = np.zeros(0, dtype=np.int64)
+
+    @hookimpl
+    def on_episode_start(self, trial_ids: Sequence[int], state: Any) -> None:
+        self._trials = np.asarray(trial_ids)
+
+    @hookimpl
+    def on_step_end(self, step: int, observation: Any, decision: Any, command: Any, state: Any) -> None:
+        if not decision.info:
+            return
+        if self._fh is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.path, "a", encoding="utf-8")
+        lines = []
+        for i, agent in enumerate(observation.agent_ids):
+            row = {"trial": int(self._trials[agent]) if agent < len(self._trials) else int(agent),
+                   "step": int(step), "action": int(decision.actions[i]),
+                   "label": decision.action_set.labels[int(decision.actions[i])],
+                   "heading_rad": float(command.heading_rad[i]),
+                   "speed_mps": float(command.speed_mps[i])}
+            for key, value in decision.info.items():
+                row[key] = _jsonable(value[i])
+            lines.append(json.dumps(row, ensure_ascii=False))
+        self._fh.write("\n".join(lines) + "\n")
+        self._fh.flush()
+
+    @hookimpl
+    def on_run_end(self, run: Any, results: Any, interrupted: bool) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    return value
+
+
+def read_decisions(run_dir: Path, trial: int | None = None, step: int | None = None) -> list[dict]:
+    """The recorded decisions of a run, optionally of one trial and/or step."""
+    out = []
+    with open(Path(run_dir) / "decisions.jsonl", encoding="utf-8") as fh:
+        for line in fh:
+            row = json.loads(line)
+            if (trial is None or row["trial"] == trial) and (step is None or row["step"] == step):
+                out.append(row)
+    return out

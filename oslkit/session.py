@@ -60,7 +60,14 @@ class Session:
     def validate(self) -> None:
         """Check every component's config (its own checks included) without building anything."""
         for slot in _SLOTS:
-            component_config(self.cfg.get(slot), slot, slot, self.registry)
+            cls, _ = component_config(self.cfg.get(slot), slot, slot, self.registry)
+            for needed in getattr(cls, "requires", ()):
+                chosen = str((self.cfg.get(needed) or {}).get("name", "none"))
+                if chosen == "none":
+                    options = [n for n in self.registry.names(needed) if n != "none"]
+                    raise ConfigError(
+                        f"{slot}={self.cfg[slot]['name']} needs {needed} to be set, but {needed}=none; "
+                        f"choose one of: {', '.join(options) or '(none installed)'}")
         for key, node in (self.cfg.get("sensors") or {}).items():
             component_config(node, "sensor", f"sensors.{key}", self.registry)
         if self.cfg.get("task") is not None:

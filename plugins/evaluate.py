@@ -17,7 +17,7 @@ from oslkit import hookimpl
 from oslkit.metrics import summarize, summary_markdown
 from oslkit.plotting import plot_trajectories
 from oslkit.progress import ProgressBar
-from oslkit.recording import TrialRecorder, atomic_write_text, write_summary
+from oslkit.recording import DecisionRecorder, TrialRecorder, atomic_write_text, write_summary
 from oslkit.tasks import Task
 
 log = logging.getLogger("oslkit.evaluate")
@@ -42,6 +42,7 @@ class EvaluateTask(Task):
         if run_dir is not None:
             atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(session.cfg, resolve=True))
             observers.append(TrialRecorder(run_dir, steps=run.output.records))
+            observers.append(DecisionRecorder(run_dir))
         spec = session.episode_spec()
         batches = math.ceil(run.episode.trials / (run.episode.batch_size or run.episode.trials))
         observers.append(ProgressBar(spec.max_steps * batches, run.episode.trials,

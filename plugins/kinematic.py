@@ -35,14 +35,16 @@ class KinematicActuator(Actuator):
         # New arrays every step: observations and observers keep references to earlier states.
         step = command.speed_mps * (self.dt_s / self.unit_m)
         phi = command.heading_rad
-        position, heading = self._position.copy(), self._heading.copy()
-        if len(agent_ids) == len(position):
-            position[:, 0] += step * np.cos(phi)
-            position[:, 1] += step * np.sin(phi)
+        move = np.empty((len(agent_ids), 2))  # (step·cos φ, step·sin φ), one row per robot
+        np.multiply(step, np.cos(phi), out=move[:, 0])
+        np.multiply(step, np.sin(phi), out=move[:, 1])
+        heading = self._heading.copy()
+        if len(agent_ids) == len(self._position):
+            position = self._position + move
             heading[:] = phi
         else:
-            position[agent_ids, 0] += step * np.cos(phi)
-            position[agent_ids, 1] += step * np.sin(phi)
+            position = self._position.copy()
+            position[agent_ids] += move
             heading[agent_ids] = phi
         self._position, self._heading = position, heading
         return RobotState(position, heading)

@@ -5,8 +5,27 @@ from __future__ import annotations
 from oslkit import hookimpl
 
 from .encoder import ScenarioEncoder
+from .policy import KNNPolicy, LLMPolicy
+from .scripted import ScriptedLLMBackend
+from .show import decision_command
 
 
 @hookimpl
 def register_encoders(register):
     register("scenario", ScenarioEncoder)
+
+
+@hookimpl
+def register_policies(register):
+    register("llm", LLMPolicy)
+    register("knn", KNNPolicy)
+
+
+@hookimpl
+def register_llm_backends(register):
+    register("scripted", ScriptedLLMBackend)
+
+
+@hookimpl
+def register_commands(register):
+    register("decision", decision_command, "print a recorded decision of a run readably")
