@@ -26,8 +26,9 @@ __all__ = ["DecodeResult", "decode_action"]
 _PAPER = re.compile(r"####\s*\(?\s*(-?\d+)")
 _LABEL = re.compile(r"\b(?:action|answer|decision|choice)\s*(?:id)?\s*(?:is|[:=])?\s*[\(\[\"'*]*\s*(-?\d+)\b",
                     re.IGNORECASE)
-_BARE = re.compile(r"^\W*(-?\d+)\W*$")
-_JSON = re.compile(r"\{[^{}]*\}")
+_BARE = re.compile(r"^\s*[(\[\"'*]*\s*(-?\d+)\s*[)\]\"'*.!]*\s*$")
+_DECODER = json.JSONDecoder()
+_MAX_JSON_STARTS = 64  # bound the scan on long, brace-heavy replies
 _PHRASES = {
     0: re.compile(r"\b(?:against the wind|upwind|into the wind|surge|surging)\b", re.IGNORECASE),
     1: re.compile(r"\b(?:across the wind|crosswind|cross-wind|perpendicular to the wind|cast|casting)\b",
@@ -51,6 +52,17 @@ def _allowed(value: str | int, allowed: frozenset[int]) -> int | None:
     return action if action in allowed else None
 
 
+def _json_objects(text: str):
+    """JSON objects embedded in ``text``, last first (``json`` parsing only, never evaluation)."""
+    starts = [i for i, ch in enumerate(text) if ch == "{"][-_MAX_JSON_STARTS:]
+    for start in reversed(starts):
+        try:
+            data, _ = _DECODER.raw_decode(text, start)
+        except (ValueError, RecursionError):
+            continue
+        yield data
+
+
 def decode_action(reply: str, allowed: Iterable[int] = (0, 1)) -> DecodeResult:
     """Decode ``reply`` to one of the ``allowed`` action ids (see the module docs)."""
     ok = frozenset(int(a) for a in allowed)
@@ -62,11 +74,7 @@ def decode_action(reply: str, allowed: Iterable[int] = (0, 1)) -> DecodeResult:
         if hits:
             action = _allowed(hits[-1], ok)
             return DecodeResult(action, method if action is not None else f"{method}: id {hits[-1]} not allowed")
-    for blob in reversed(_JSON.findall(text)):
-        try:
-            data = json.loads(blob)
-        except (ValueError, RecursionError):
-            continue
+    for data in _json_objects(text):
         if isinstance(data, dict) and "action" in data and not isinstance(data["action"], (bool, float, list, dict)):
             action = _allowed(data["action"], ok)
             return DecodeResult(action, "json" if action is not None else f"json: id {data['action']!r} not allowed")
