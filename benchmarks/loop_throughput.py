@@ -12,6 +12,12 @@ An agent-step is one (robot, step) pair actually simulated: the sum of ``TrialRe
 Frame generation and loading happen in a warm-up run that is not timed. Only the loop is timed:
 the ``evaluate`` task's file recorder and progress bar are not registered (they are I/O, not loop).
 
+The default start region, downstream on the −y side of the tunnel (x 150…195, y −100…−60 cm),
+makes episodes last: the paper's moth rule casts towards +y, so every robot crosses the tunnel
+and most find the plume on the way (about 113 steps per episode, the longest 152), where the
+experiment's own region (x 100…190, y −80…80) gives about 58. The time limit (400 s) is never
+reached by the fixed-side moth rule; it matters for ``--policy moth_alternate``.
+
 Usage::
 
     python benchmarks/loop_throughput.py                    # defaults: see --help
@@ -45,7 +51,8 @@ class Measurement:
     episodes: int
     agent_steps: int
     lockstep_steps: int
-    times_s: list[float]
+    times_s: list[float]  # wall clock
+    cpu_s: list[float]  # this process's CPU time: unaffected by waiting for a shared core
 
     @property
     def best_rate(self) -> float:
@@ -59,6 +66,10 @@ class Measurement:
     def worst_rate(self) -> float:
         return self.agent_steps / max(self.times_s)
 
+    @property
+    def best_cpu_rate(self) -> float:
+        return self.agent_steps / min(self.cpu_s)
+
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -70,15 +81,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--policy", default="moth", help="policy option (moth, moth_alternate)")
     p.add_argument("--time-limit-s", type=float, default=400.0,
                    help="episode time limit (s; one step per second)")
-    p.add_argument("--x-range", type=float, nargs=2, default=(100.0, 190.0),
+    p.add_argument("--x-range", type=float, nargs=2, default=(150.0, 195.0),
                    help="start x range (map units, cm)")
-    p.add_argument("--y-range", type=float, nargs=2, default=(-80.0, 80.0),
+    p.add_argument("--y-range", type=float, nargs=2, default=(-100.0, -60.0),
                    help="start y range (map units, cm)")
     p.add_argument("--records", choices=("on", "off", "both"), default="both",
                    help="per-step columns (output.records): on is the default of a run")
     p.add_argument("--batches", type=int, nargs="+", default=(1024, 1),
                    help="batch sizes to measure (the ratio is first / last)")
-    p.add_argument("--repeats", type=int, default=5, help="timed repeats per measurement")
+    p.add_argument("--repeats", type=int, default=7,
+                   help="timed repeats per measurement of a batch > 1")
+    p.add_argument("--single-repeats", type=int, default=3,
+                   help="timed repeats per measurement at batch 1 (each takes seconds)")
     p.add_argument("--cpu", type=int, default=None,
                    help="pin to this CPU (default: the first CPU this process may use; -1: no pin)")
     p.add_argument("--cache-dir", default=None,
@@ -114,14 +128,15 @@ def measure(args: argparse.Namespace, cache_dir: str, batch: int, records: bool)
     with make_session(args, cache_dir, batch, records) as session:
         results = session.run_trials()  # warm-up: loads (or generates) and caches the frames
         steps = [r.steps for r in results]
-        times = []
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
+        times, cpu = [], []
+        for _ in range(args.repeats if batch > 1 else args.single_repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
             again = session.run_trials()
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             if [r.steps for r in again] != steps:
                 raise RuntimeError("the loop is not deterministic: step counts differ between runs")
-    return Measurement(batch, records, len(results), sum(steps), max(steps), times)
+    return Measurement(batch, records, len(results), sum(steps), max(steps), times, cpu)
 
 
 def profile(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> None:
@@ -151,16 +166,17 @@ def main(argv: list[str] | None = None) -> int:
           f"time limit {args.time_limit_s:g} s, start x {args.x_range[0]:g}…{args.x_range[1]:g}, "
           f"y {args.y_range[0]:g}…{args.y_range[1]:g}")
     print(f"# Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
-          f"{os.cpu_count()} CPUs, {pinned}, 1 BLAS/OpenMP thread; best and median of "
-          f"{args.repeats} repeats")
+          f"{os.cpu_count()} CPUs, {pinned}, 1 BLAS/OpenMP thread; best, median and worst of "
+          f"{args.repeats} repeats ({args.single_repeats} at batch 1)")
     head = (f"{'batch':>6} {'records':>7} {'agent-steps':>11} {'longest':>7} {'best s':>8} "
-            f"{'best steps/s':>13} {'median steps/s':>14} {'worst steps/s':>13}")
+            f"{'best steps/s':>13} {'median steps/s':>14} {'worst steps/s':>13} "
+            f"{'best CPU steps/s':>16}")
     print(head)
     print("-" * len(head))
     for m in rows:
         print(f"{m.batch:>6} {'on' if m.records else 'off':>7} {m.agent_steps:>11,} "
               f"{m.lockstep_steps:>7} {min(m.times_s):>8.3f} {m.best_rate:>13,.0f} "
-              f"{m.median_rate:>14,.0f} {m.worst_rate:>13,.0f}")
+              f"{m.median_rate:>14,.0f} {m.worst_rate:>13,.0f} {m.best_cpu_rate:>16,.0f}")
     if len(args.batches) > 1:
         for r in records_modes:
             sel = [m for m in rows if m.records == r]

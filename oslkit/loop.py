@@ -155,7 +155,9 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         # While every robot is active, index with a slice: cheaper than the fancy index `ids`.
         sel: slice | np.ndarray = slice(None) if full else ids
         _call(hook.on_step_start, step=step, state=state, agent_ids=ids)
-        pose = state if full else RobotState(state.position[ids], state.heading_rad[ids])
+        # take(axis=0): several times faster than fancy indexing for the rows of (B, 2)
+        pose = state if full else RobotState(state.position.take(ids, axis=0),
+                                             state.heading_rad[ids])
 
         # sense
         channels: dict[str, np.ndarray] = {}
@@ -180,7 +182,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
             command = override
         old_position = pose.position
         state = actuator.apply(command, ids)
-        new_position = state.position if full else state.position[ids]
+        new_position = state.position if full else state.position.take(ids, axis=0)
         _call(hook.on_step_end, step=step, observation=obs, decision=decision, command=command,
               state=state)
 
@@ -197,7 +199,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         success = _reached(new_position, area, spec.success_radius_units)
         inside = area.contains(new_position)
         last = step + 1 >= spec.max_steps
-        if not last and not success.any() and inside.all():
+        if not last and not _any(success) and _all(inside):
             continue
         out = ~inside & ~success
         timeout = ~(success | out) if last else np.zeros(len(ids), bool)
@@ -217,6 +219,15 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     return sorted(results, key=lambda r: r.trial)
 
 
+def _any(mask: np.ndarray) -> bool:
+    # count_nonzero is a direct C call, a third of the cost of ndarray.any() per step
+    return np.count_nonzero(mask) > 0
+
+
+def _all(mask: np.ndarray) -> bool:
+    return np.count_nonzero(mask) == len(mask)
+
+
 #: outcome codes of run_batch's bookkeeping (an int8 array is cheaper per step than an object one)
 _OUTCOMES = (Outcome.RUNNING, Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
 _SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 1, 2, 3
@@ -230,7 +241,7 @@ def _reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
     """
     dx = position[:, 0] - area.source_x
     near = np.abs(dx) <= radius
-    if not near.any():
+    if not _any(near):
         return near
     reached = np.zeros_like(near)
     reached[near] = np.hypot(dx[near], position[near, 1] - area.source_y) <= radius
@@ -276,22 +287,26 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
     copies: ``paths`` (robots, n + 1, 2) and ``block`` (robots, columns, n + 1), in which every
     column of a trial is contiguous.
     """
-    record = len(names) > 2
     rows = table[ended_ids, : n + 1]  # (robots, n + 1, columns)
     paths = np.ascontiguousarray(rows[:, :, :2])  # no copy without step columns
-    block = np.ascontiguousarray(rows.transpose(0, 2, 1)) if record else None
+    block = np.ascontiguousarray(rows.transpose(0, 2, 1)) if len(names) > 2 else None
     starts, finals = paths[:, 0].copy(), paths[:, -1].copy()
-    straight_m = np.hypot(starts[:, 0] - area.source_x, starts[:, 1] - area.source_y) * area.unit_m
-    distance_m = distance_units[ended_ids] * area.unit_m
+    # the per-robot scalars as Python lists, one numpy call per field rather than per robot
+    straight = np.hypot(starts[:, 0] - area.source_x, starts[:, 1] - area.source_y)
+    straight_m = (straight * area.unit_m).tolist()
+    distance_m = (distance_units[ended_ids] * area.unit_m).tolist()
+    trials = trial_ids[ended_ids].tolist()
+    outcomes = [_OUTCOMES[code] for code in outcome[ended_ids].tolist()]
+    counts = {k: v[ended_ids].tolist() for k, v in counters.items()}
+    time_s = n * spec.dt_s
     results = []
-    for e, (b, trial, dist, straight) in enumerate(zip(ended_ids, trial_ids[ended_ids].tolist(),
-                                                       distance_m.tolist(), straight_m.tolist())):
-        columns = dict(zip(names, block[e])) if record else {}
+    for e, b in enumerate(ended_ids.tolist()):
+        columns = dict(zip(names, block[e])) if block is not None else {}
         for key, col in info_columns.items():
             columns[key] = col[: n + 1, b].copy()
         results.append(TrialResult(
-            trial=trial, outcome=_OUTCOMES[outcome[b]], steps=n, time_s=n * spec.dt_s,
-            distance_m=dist, straight_line_m=straight, start=starts[e], final=finals[e],
-            trajectory=paths[e], columns=columns,
-            counters={k: int(v[b]) for k, v in counters.items()}))
+            trial=trials[e], outcome=outcomes[e], steps=n, time_s=time_s,
+            distance_m=distance_m[e], straight_line_m=straight_m[e], start=starts[e],
+            final=finals[e], trajectory=paths[e], columns=columns,
+            counters={k: c[e] for k, c in counts.items()}))
     return results

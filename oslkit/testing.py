@@ -27,7 +27,7 @@ from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observa
 
 __all__ = [
     "check_actuator", "check_encoder", "check_llm_backend", "check_plume_source", "check_policy",
-    "check_registered", "check_retriever", "check_sensor", "contract_node", "make_observation",
+    "check_component", "check_registered", "check_retriever", "check_sensor", "contract_node", "make_observation",
     "random_positions",
 ]
 
@@ -140,14 +140,16 @@ def check_llm_backend(backend: LLMBackend, n: int = 2) -> None:
     _ensure(all(isinstance(c, Completion) for c in out), f"{name}: results must be Completion")
 
 
-def check_policy(policy: Policy, n: int = 6) -> None:
-    """Actions (B,) are integers of the declared action set, for full batches, subsets and B = 1."""
+def check_policy(policy: Policy, n: int = 6, encoder: Encoder | None = None) -> None:
+    """Actions (B,) are integers of the declared action set, for full batches, subsets and B = 1.
+    ``encoder`` encodes the observations for policies that read texts (else ``Encoded()``)."""
     name = type(policy).__name__
+    encode = encoder.encode if encoder is not None else (lambda obs: Encoded())
     for batch in (n, 1):
         policy.reset(batch)
         obs = make_observation(batch, concentration=np.linspace(0, 8, batch))
         for step in range(3):
-            d = policy.decide(obs, Encoded(), Retrieved.empty(batch))
+            d = policy.decide(obs, encode(obs), Retrieved.empty(batch))
             _ensure(isinstance(d, Decision), f"{name}.decide must return Decision")
             a = np.asarray(d.actions)
             _ensure(a.shape == (batch,) and a.dtype.kind in "iu",
@@ -162,7 +164,7 @@ def check_policy(policy: Policy, n: int = 6) -> None:
                        heading_rad=sub.heading_rad[half], concentration=sub.concentration[half],
                        concentration_norm=sub.concentration_norm[half], wind_u=sub.wind_u[half],
                        wind_v=sub.wind_v[half])
-    d = policy.decide(part, Encoded(), Retrieved.empty(len(half)))
+    d = policy.decide(part, encode(part), Retrieved.empty(len(half)))
     _ensure(np.shape(d.actions) == (len(half),), f"{name}: a subset of agent_ids must work")
 
 
@@ -200,9 +202,56 @@ def contract_node(kind: str, name: str, cls: type, workdir: Any) -> Any:
     return node
 
 
+def check_component(session: Any, kind: str, name: str) -> None:
+    """Build the registered component ``kind:name`` in ``session`` with its contract config
+    (defaults, plus its ``contract_example``), together with the components its
+    ``contract_slots`` name, and run the kind's contract check on it."""
+    registry = session.registry
+    reg = registry.get(kind, name)
+    area = session.build("plume_source").area  # sensors and actuators read the plume source
+    # Components that need others (an LLM policy needs an encoder and a backend) name the
+    # options to be checked with in ``contract_slots``: slot → option.
+    deps = dict(getattr(reg.cls, "contract_slots", {}) or {})
+    saved = {slot: session._components.get(slot) for slot in deps}
+    try:
+        for slot, option in deps.items():
+            dep = registry.get(slot, option)
+            session._components[slot] = session.build(
+                f"contract.{slot}.{option}", slot,
+                contract_node(slot, option, dep.cls, session.cache_dir))
+        node = contract_node(kind, name, reg.cls, session.cache_dir)
+        component = session.build(f"contract.{kind}.{name}", kind, node)
+        checks: dict[str, Callable[[Component], None]] = {
+            "plume_source": check_plume_source,
+            "sensor": lambda c: check_sensor(c, area),
+            "encoder": check_encoder,
+            "retriever": check_retriever,
+            "llm_backend": check_llm_backend,
+            "policy": lambda c: check_policy(c, encoder=session._components.get("encoder")
+                                             if "encoder" in deps else None),
+            "actuator": lambda c: check_actuator(c, area),
+        }
+        try:
+            checks[kind](component)
+        except AssertionError as exc:
+            raise AssertionError(f"{kind} {name!r} ({reg.origin}): {exc}") from exc
+        finally:
+            component.close()
+    finally:
+        for slot, previous in saved.items():
+            if previous is None:
+                session._components.pop(slot, None)
+            else:
+                session._components[slot] = previous
+
+
+PIPELINE_KINDS = ("plume_source", "sensor", "encoder", "retriever", "llm_backend", "policy",
+                  "actuator")
+
+
 def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any = None) -> list[str]:
-    """Build every registered component of ``kinds`` (default: all) with its default config and
-    run its contract check. Returns the ``kind:name`` list checked."""
+    """Run :func:`check_component` on every registered component of ``kinds`` (default: all).
+    Returns the ``kind:name`` list checked."""
     from .app import compose
     from .session import Session
 
@@ -210,31 +259,11 @@ def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any =
         kinds = [kinds]
     own = session is None
     session = session or Session(compose(["output.progress=false"]))
-    registry = session.registry
-    kinds = list(kinds) if kinds is not None else ["plume_source", "sensor", "encoder",
-                                                   "retriever", "llm_backend", "policy", "actuator"]
-    area = session.build("plume_source").area
-    checks: dict[str, Callable[[Component], None]] = {
-        "plume_source": check_plume_source,
-        "sensor": lambda c: check_sensor(c, area),
-        "encoder": check_encoder,
-        "retriever": check_retriever,
-        "llm_backend": check_llm_backend,
-        "policy": check_policy,
-        "actuator": lambda c: check_actuator(c, area),
-    }
     checked = []
     try:
-        for kind in kinds:
-            for reg in registry.entries(kind):
-                node = contract_node(kind, reg.name, reg.cls, session.cache_dir)
-                component = session.build(f"contract.{kind}.{reg.name}", kind, node)
-                try:
-                    checks[kind](component)
-                except AssertionError as exc:
-                    raise AssertionError(f"{kind} {reg.name!r} ({reg.origin}): {exc}") from exc
-                finally:
-                    component.close()
+        for kind in (list(kinds) if kinds is not None else PIPELINE_KINDS):
+            for reg in session.registry.entries(kind):
+                check_component(session, kind, reg.name)
                 checked.append(f"{kind}:{reg.name}")
     finally:
         if own:

@@ -44,7 +44,8 @@ class KinematicActuator(Actuator):
             heading[:] = phi
         else:
             position = self._position.copy()
-            position[agent_ids] += move
+            # take + assignment: fancy in-place addition on rows is several times slower
+            position[agent_ids] = self._position.take(agent_ids, axis=0) + move
             heading[agent_ids] = phi
         self._position, self._heading = position, heading
         return RobotState(position, heading)

@@ -66,7 +66,8 @@ class MothPolicy(Policy):
         in_plume = obs.concentration > self.config.threshold
         if self.config.mode == CastMode.fixed:
             cast = CAST if self.config.cast_side == 1 else CAST_OTHER
-            return Decision(np.where(in_plume, SURGE, cast).astype(np.int64), WIND_RELATIVE)
+            return Decision(np.where(in_plume, SURGE, cast).astype(np.int64, copy=False),
+                            WIND_RELATIVE)
         ids = obs.agent_ids
         side = self._side[ids]
         lost = self._was_in_plume[ids] & ~in_plume

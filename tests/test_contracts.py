@@ -11,31 +11,9 @@ from oslkit.plugins import make_plugin_manager
 from oslkit.registry import Registry
 from oslkit.types import WIND_RELATIVE, Decision
 
-PIPELINE_KINDS = ("plume_source", "sensor", "encoder", "retriever", "llm_backend", "policy",
-                  "actuator")
+PIPELINE_KINDS = testing.PIPELINE_KINDS
 REGISTRY = Registry.from_plugin_manager(make_plugin_manager())
 COMPONENTS = [(kind, reg.name) for kind in PIPELINE_KINDS for reg in REGISTRY.entries(kind)]
-
-
-def check_one(session, kind: str, name: str) -> None:
-    """Build one registered component with its default config and run its contract check."""
-    reg = session.registry.get(kind, name)
-    area = session.build("plume_source").area  # sensors and actuators read the plume source
-    node = testing.contract_node(kind, name, reg.cls, session.cache_dir)
-    component = session.build(f"contract.{kind}.{name}", kind, node)
-    checks = {
-        "plume_source": testing.check_plume_source,
-        "sensor": lambda c: testing.check_sensor(c, area),
-        "encoder": testing.check_encoder,
-        "retriever": testing.check_retriever,
-        "llm_backend": testing.check_llm_backend,
-        "policy": testing.check_policy,
-        "actuator": lambda c: testing.check_actuator(c, area),
-    }
-    try:
-        checks[kind](component)
-    finally:
-        component.close()
 
 
 def test_every_kind_has_a_registered_component():
@@ -45,7 +23,7 @@ def test_every_kind_has_a_registered_component():
 
 @pytest.mark.parametrize("kind,name", COMPONENTS, ids=[f"{k}:{n}" for k, n in COMPONENTS])
 def test_component_contract(make_session, kind, name):
-    check_one(make_session(), kind, name)
+    testing.check_component(make_session(), kind, name)
 
 
 def test_check_registered_covers_everything(make_session):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from oslkit import hookimpl
 
+from .backends import LiteLLMBackend, LocalLLMBackend
 from .encoder import ScenarioEncoder
 from .policy import KNNPolicy, LLMPolicy
 from .scripted import ScriptedLLMBackend
@@ -24,6 +25,8 @@ def register_policies(register):
 @hookimpl
 def register_llm_backends(register):
     register("scripted", ScriptedLLMBackend)
+    register("litellm", LiteLLMBackend)
+    register("smollm2", LocalLLMBackend)
 
 
 @hookimpl

@@ -66,6 +66,8 @@ class LLMPolicy(Policy):
     Config = LLMPolicyConfig
     action_set = WIND_RELATIVE
     requires = ("encoder", "llm_backend")
+    #: what oslkit.testing.check_registered checks this policy with
+    contract_slots = {"encoder": "scenario", "llm_backend": "scripted"}
 
     def __init__(self, config: LLMPolicyConfig, context) -> None:
         super().__init__(config, context)
@@ -154,6 +156,7 @@ class KNNPolicy(Policy):
     Config = KNNPolicyConfig
     action_set = WIND_RELATIVE
     requires = ("encoder", "retriever")
+    contract_slots = {"encoder": "scenario"}
 
     def decide(self, obs: Observation, encoded: Encoded, retrieved: Retrieved) -> Decision:
         n = obs.batch_size

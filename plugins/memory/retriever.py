@@ -1,0 +1,112 @@
+"""``qdrant``: the memory of experiences as a retriever — top-k by cosine similarity.
+
+Each robot's scenario text (from ``encoder=scenario``) is embedded and the k most similar
+stored experiences come back best first, for the whole batch of robots in one batched Qdrant
+request. Select it with ``retriever=qdrant retriever.path=DIR`` (a memory folder that
+``task=build_memory`` wrote), or ``retriever.url=http://…`` for a Qdrant server.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+from oslkit.errors import ConfigError
+from oslkit.interfaces import BuildContext, Retriever
+from oslkit.types import Encoded, Experience, Retrieved
+
+from .embedders import make_embedder
+from .jsonl import import_records, read_jsonl
+from .store import MemoryStore, StoreConfig, StoreMode, open_store
+
+__all__ = ["QdrantConfig", "QdrantRetriever"]
+
+log = logging.getLogger("oslkit.memory")
+
+
+@dataclass
+class QdrantConfig(StoreConfig):
+    #: experiences per robot (the paper's 0, 3 and 5 shots)
+    k: int = 3
+    #: leave out experiences whose cosine similarity is below this (null: keep the top k)
+    min_score: Optional[float] = None
+    #: create an empty collection when there is none (false: a missing memory is an error)
+    create_if_missing: bool = True
+    #: refuse add(); a local folder is copied into memory at start and its lock let go, so
+    #: several runs can read one memory folder at the same time
+    read_only: bool = False
+    #: an export file (``memory export``) loaded into an in-memory collection at start: a
+    #: run-private memory with no folder to lock (only with path and url unset)
+    import_jsonl: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.k < 0:
+            raise ValueError(f"k must be ≥ 0 (0, 3 and 5 are the paper's); got {self.k}")
+        if self.min_score is not None and not -1.0 <= self.min_score <= 1.0:
+            raise ValueError(f"min_score is a cosine similarity, in [-1, 1]; got {self.min_score}")
+        if self.import_jsonl and self.mode != StoreMode.memory:
+            raise ValueError("import_jsonl loads a file into an in-memory collection; with path "
+                             "or url set, import once with `python -m oslkit memory import "
+                             "FILE.jsonl DIR` instead")
+
+
+class QdrantRetriever(Retriever):
+    """Top-k experiences per robot from a Qdrant collection (local folder, memory or server)."""
+
+    Config = QdrantConfig
+
+    def __init__(self, config: QdrantConfig, context: BuildContext) -> None:
+        super().__init__(config, context)
+        self.embedder = make_embedder(config.embedder, config.embedder_options)
+        self.embedder.check_available()  # before opening anything: fail fast and cheaply
+        self.store: MemoryStore = open_store(config, embedder=self.embedder,
+                                             create_if_missing=config.create_if_missing,
+                                             read_only=config.read_only)
+        try:
+            if config.import_jsonl:
+                header, records = read_jsonl(Path(config.import_jsonl).expanduser())
+                import_records(self.store, header, records)
+            log.info("memory %r in %s: %d experiences, %s, k=%d%s", config.collection,
+                     self.store.where, self.store.count(), self.embedder.describe(), config.k,
+                     f", min_score={config.min_score:g}" if config.min_score is not None else "")
+        except BaseException:
+            self.store.close()
+            raise
+
+    def retrieve(self, encoded: Encoded, k: int | None = None) -> Retrieved:
+        k = self.config.k if k is None else int(k)
+        texts = encoded.texts
+        n = len(texts) if texts is not None else (
+            len(encoded.features) if encoded.features is not None else 0)
+        if k <= 0 or n == 0:
+            return Retrieved.empty(n)
+        if texts is None:
+            raise ConfigError("retriever=qdrant searches by scenario text, but the encoder "
+                              "produced none; use encoder=scenario")
+        hits = self.store.search_texts(list(texts), k, self.config.min_score)
+        return Retrieved(experiences=[[h.experience for h in row] for row in hits],
+                         scores=[[h.score for h in row] for row in hits])
+
+    def add(self, experiences: Sequence[Experience]) -> None:
+        self.store.add(experiences)
+
+    def close(self) -> None:
+        self.store.close()
+
+    @classmethod
+    def contract_example(cls, workdir: Path) -> dict[str, Any]:
+        """An in-memory collection seeded with a few experiences, embedded with ``hashing``
+        (the contract check tests the plumbing, not the semantics, so it needs no model)."""
+        lines = [
+            {"scenario": f"Frame {i}: the odor concentration at the robot is {c:.2f}.",
+             "reasoning": f"The concentration {c:.2f} is {'above' if c > 1 else 'below'} the "
+                          f"threshold 1.00. Response to user:#### {0 if c > 1 else 1}",
+             "action": 0 if c > 1 else 1, "metadata": {"example": True}}
+            for i, c in enumerate((0.2, 1.5, 3.0, 6.8, 0.05))]
+        path = Path(workdir) / "experiences.jsonl"
+        path.write_text("".join(json.dumps(x) + "\n" for x in lines), encoding="utf-8")
+        return {"embedder": "hashing", "import_jsonl": str(path)}
