@@ -18,10 +18,15 @@ and most find the plume on the way (about 113 steps per episode, the longest 152
 experiment's own region (x 100…190, y −80…80) gives about 58. The time limit (400 s) is never
 reached by the fixed-side moth rule; it matters for ``--policy moth_alternate``.
 
+Each figure is the best of several repeats (median and worst are printed too). Wall-clock
+rates are the headline; the CPU-time rate (this process's CPU seconds) is printed beside them
+because a shared core makes wall time noisy: where the two differ, the machine was busy.
+
 Usage::
 
     python benchmarks/loop_throughput.py                    # defaults: see --help
-    python benchmarks/loop_throughput.py --repeats 7 --records on
+    python benchmarks/loop_throughput.py --records on --batches 1024
+    python benchmarks/loop_throughput.py --policy moth_alternate --x-range 100 190 --y-range -80 80
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -75,7 +81,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--episodes", type=int, default=1024,
-                   help="episodes per measurement (the lockstep batch size of the batched run)")
+                   help="episodes per measurement, run in batches of each --batches size")
     p.add_argument("--experiment", default="original_moth",
                    help="experiment config to run (original_moth, flipped_moth)")
     p.add_argument("--policy", default="moth", help="policy option (moth, moth_alternate)")
@@ -94,7 +100,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--single-repeats", type=int, default=3,
                    help="timed repeats per measurement at batch 1 (each takes seconds)")
     p.add_argument("--cpu", type=int, default=None,
-                   help="pin to this CPU (default: the first CPU this process may use; -1: no pin)")
+                   help="pin to this CPU (default: the least busy one; -1: do not pin)")
     p.add_argument("--cache-dir", default=None,
                    help="plume frame cache (default: a temporary folder, removed at exit)")
     p.add_argument("--profile", action="store_true",
@@ -102,15 +108,40 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _busy_jiffies() -> dict[int, int]:
+    """Busy time (all but idle and iowait) of each CPU so far, from Linux's /proc/stat."""
+    busy = {}
+    with open("/proc/stat") as fh:
+        for line in fh:
+            name, *fields = line.split()
+            if name.startswith("cpu") and name[3:].isdigit():
+                values = [int(v) for v in fields]
+                busy[int(name[3:])] = sum(values) - values[3] - values[4]
+    return busy
+
+
+def least_busy_cpu(allowed: set[int], sample_s: float = 0.5) -> int:
+    """The allowed CPU that was least busy over a short sample (on a shared machine, the one
+    other work is not using); the lowest-numbered one where /proc/stat cannot be read."""
+    try:
+        before = _busy_jiffies()
+        time.sleep(sample_s)
+        after = _busy_jiffies()
+        return min(sorted(allowed), key=lambda c: after.get(c, 0) - before.get(c, 0))
+    except (OSError, ValueError, IndexError):
+        return min(allowed)
+
+
 def pin(cpu: int | None) -> str:
     if cpu == -1 or not hasattr(os, "sched_setaffinity"):
         return "not pinned"
-    cpu = min(os.sched_getaffinity(0)) if cpu is None else cpu
+    cpu = least_busy_cpu(os.sched_getaffinity(0)) if cpu is None else cpu
     os.sched_setaffinity(0, {cpu})
     return f"pinned to CPU {cpu}"
 
 
-def make_session(args: argparse.Namespace, cache_dir: str, batch: int, records: bool):
+def make_session(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> Any:
+    """A Session of the benchmark's config (oslkit is imported here, after the thread settings)."""
     from oslkit import Session, compose
 
     cfg = compose([
@@ -125,6 +156,8 @@ def make_session(args: argparse.Namespace, cache_dir: str, batch: int, records: 
 
 
 def measure(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> Measurement:
+    print(f"measuring batch {batch}, records {'on' if records else 'off'} …", file=sys.stderr,
+          flush=True)
     with make_session(args, cache_dir, batch, records) as session:
         results = session.run_trials()  # warm-up: loads (or generates) and caches the frames
         steps = [r.steps for r in results]
@@ -136,7 +169,8 @@ def measure(args: argparse.Namespace, cache_dir: str, batch: int, records: bool)
             cpu.append(time.process_time() - c0)
             if [r.steps for r in again] != steps:
                 raise RuntimeError("the loop is not deterministic: step counts differ between runs")
-    return Measurement(batch, records, len(results), sum(steps), max(steps), times, cpu)
+    return Measurement(min(batch, len(results)), records, len(results), sum(steps), max(steps),
+                       times, cpu)
 
 
 def profile(args: argparse.Namespace, cache_dir: str, batch: int, records: bool) -> None:
@@ -164,7 +198,8 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"# loop throughput: {args.experiment}, policy={args.policy}, {args.episodes} episodes, "
           f"time limit {args.time_limit_s:g} s, start x {args.x_range[0]:g}…{args.x_range[1]:g}, "
-          f"y {args.y_range[0]:g}…{args.y_range[1]:g}")
+          f"y {args.y_range[0]:g}…{args.y_range[1]:g}; {rows[0].agent_steps / rows[0].episodes:.0f} "
+          f"steps per episode on average, the longest {rows[0].lockstep_steps}")
     print(f"# Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{os.cpu_count()} CPUs, {pinned}, 1 BLAS/OpenMP thread; best, median and worst of "
           f"{args.repeats} repeats ({args.single_repeats} at batch 1)")
@@ -180,8 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     if len(args.batches) > 1:
         for r in records_modes:
             sel = [m for m in rows if m.records == r]
-            print(f"ratio batch {sel[0].batch} / batch {sel[-1].batch} (records "
-                  f"{'on' if r else 'off'}, best): {sel[0].best_rate / sel[-1].best_rate:,.1f}x")
+            print(f"ratio batch {sel[0].batch} / batch {sel[-1].batch}, records "
+                  f"{'on' if r else 'off'}: {sel[0].best_rate / sel[-1].best_rate:,.0f}x "
+                  f"(CPU time: {sel[0].best_cpu_rate / sel[-1].best_cpu_rate:,.0f}x)")
     return 0
 
 

@@ -1,8 +1,9 @@
 """Nearest-cell sampling of gridded frames, shared by every grid-based plume source.
 
 A robot at (x, y) reads the cell whose centre is nearest (the paper's robot reads the PIV cell it
-is in); positions beyond the grid read the edge cell. All lookups are single fancy-index gathers
-over the batch.
+is in); positions beyond the grid read the edge cell. Every read is a few whole-batch gathers from
+lookup tables built once from the frames, with no per-robot Python work: this is the hot path of
+the simulated loop (see benchmarks/loop_throughput.py).
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ class GridIndex:
         width = self.nx + 2
         #: flat padded index of cell (iy, ix) = iy · width + ix + center
         self.center = width + 1
-        #: (9, 1) flat padded indices of the neighbourhood of cell (0, 0), row-major
-        self.neighbor_offsets = np.array([[self.center + di * width + dj]
+        #: (9,) flat padded indices of the neighbourhood of cell (0, 0), row-major
+        self.neighbor_offsets = np.array([self.center + di * width + dj
                                           for di in (-1, 0, 1) for dj in (-1, 0, 1)], dtype=np.intp)
 
     def cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -86,8 +87,8 @@ class GridIndex:
 
 
 def mean_of_nine(c: np.ndarray) -> np.ndarray:
-    """The mean over the first axis (9, …) of ``c``, bit for bit what ``np.mean`` gives over an
-    axis of 9 contiguous values, in five whole-array adds.
+    """The mean over the first axis (9, …) of float ``c``, bit for bit what ``np.mean`` gives
+    over an axis of 9 contiguous values, in five whole-array adds.
 
     numpy's reduction over a short axis runs one inner loop per output element, which is slow
     for large batches. Adding whole rows in numpy's own (pairwise) order for 9 values,
@@ -176,17 +177,16 @@ class FramePlume(PlumeSource):
         return self._neighborhood(step % len(self._conc_table), self._cells(xy))
 
     def _neighborhood(self, frame: int, flat: np.ndarray) -> np.ndarray:
-        # gathered as (9, B), so each neighbour is one contiguous row; returned as the (B, 3, 3)
-        # view the interface promises
-        nine = self._conc_table[frame].take(self._index.neighbor_offsets + flat)
-        return nine.T.reshape(-1, 3, 3)
+        # C-contiguous (B, 3, 3): a reduction over a strided view may add in another order
+        nine = self._conc_table[frame].take(flat[:, None] + self._index.neighbor_offsets)
+        return nine.reshape(-1, 3, 3)
 
     def neighborhood_with_mean(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
         """(``neighborhood(xy, step)`` (B, 3, 3), its mean over the 9 cells (B,)); the mean is
-        bit for bit ``neighborhood(xy, step).mean(axis=(1, 2))``, read from a per-cell table."""
+        ``neighborhood(xy, step).mean(axis=(1, 2))`` bit for bit, read from a per-cell table."""
         if type(self).neighborhood is not FramePlume.neighborhood:  # not what the table holds
             nb = self.neighborhood(xy, step)
-            return nb, mean_of_nine(nb.reshape(len(nb), 9).T)
+            return nb, nb.mean(axis=(1, 2))
         self._ensure()
         frame, flat = step % len(self._conc_table), self._cells(xy)
         return (self._neighborhood(frame, flat),

@@ -136,17 +136,15 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     hook.on_episode_start(trial_ids=trial_ids, state=state)
 
     # One table (B, rows, columns) holds the trajectory (columns x, y) and, with record_steps,
-    # the other step columns. Row k of a robot holds what it sensed and did at step k; its last
-    # row holds only its final position (the rest of that row is set to NaN when it ends).
+    # the other step columns. Row k of a robot holds where it was at step k and what it sensed
+    # and did there; the row after its last step holds only its final position (NaN elsewhere).
     # Rows past a robot's end are never read, so the table needs no NaN fill (np.empty). Robot-
     # major, so that the rows of a finished robot are one contiguous block to copy out.
     names = STEP_COLUMNS if spec.record_steps else STEP_COLUMNS[:2]
     table = np.empty((batch, spec.max_steps + 1, len(names)))
-    table[:, 0, :2] = state.position
     info_columns: dict[str, np.ndarray] = {}
     counters: dict[str, np.ndarray] = {}
     distance_units = np.zeros(batch)
-    outcome = np.zeros(batch, dtype=np.int8)  # an index into _OUTCOMES
     ids = np.arange(batch)  # the active robots, ascending
     results: list[TrialResult] = []
 
@@ -189,10 +187,8 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         # bookkeeping, vectorised over the active robots
         moved = new_position - old_position
         distance_units[sel] += np.hypot(moved[:, 0], moved[:, 1])
-        after = table[:, step + 1]
-        after[sel, :2] = new_position
+        _record(table[:, step], sel, obs, actions, command, spec.record_steps)
         if spec.record_steps:
-            _record(table[:, step], sel, obs, actions, command)
             for key, value in decision.info.items():
                 _record_info(info_columns, counters, key, value, step, ids, table.shape[1], batch)
 
@@ -201,17 +197,16 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         last = step + 1 >= spec.max_steps
         if not last and not _any(success) and _all(inside):
             continue
-        out = ~inside & ~success
-        timeout = ~(success | out) if last else np.zeros(len(ids), bool)
-        ended = success | out | timeout
-        outcome[ids[success]] = _SUCCESS
-        outcome[ids[out]] = _OUT_OF_BOUNDS
-        outcome[ids[timeout]] = _TIMEOUT
-        ended_ids = ids[ended]
-        ids = ids[~ended]
-        after[ended_ids, 2:] = np.nan  # the last row holds the final position only
+        # success first, then leaving the map; an episode still inside at the limit timed out
+        ended = np.ones(len(ids), bool) if last else success | ~inside
+        ended_ids, ids = ids[ended], ids[~ended]
+        outcomes = np.where(success[ended], _SUCCESS, np.where(inside[ended], _TIMEOUT,
+                                                                _OUT_OF_BOUNDS))
+        last_row = np.full((len(ended_ids), len(names)), np.nan)  # the final position only
+        last_row[:, :2] = new_position[ended]
+        table[ended_ids, step + 1] = last_row
         finished = _trial_results(ended_ids, step + 1, table, names, info_columns, trial_ids,
-                                  outcome, distance_units, counters, spec, area)
+                                  outcomes, distance_units, counters, spec, area)
         hook.on_episode_end(results=finished)
         results.extend(finished)
         if not len(ids):
@@ -228,9 +223,9 @@ def _all(mask: np.ndarray) -> bool:
     return np.count_nonzero(mask) == len(mask)
 
 
-#: outcome codes of run_batch's bookkeeping (an int8 array is cheaper per step than an object one)
-_OUTCOMES = (Outcome.RUNNING, Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
-_SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 1, 2, 3
+#: outcome codes of run_batch's bookkeeping (integer arrays are cheaper than object ones)
+_OUTCOMES = (Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
+_SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 0, 1, 2
 
 
 def _reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
@@ -249,18 +244,23 @@ def _reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
 
 
 def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions: np.ndarray,
-            command: Command) -> None:
-    """Write one step's columns (all but x, y) into ``row`` (B, columns) at robots ``sel``."""
-    values = (obs.heading_rad, obs.concentration, obs.concentration_norm, obs.wind_u, obs.wind_v,
-              actions, command.heading_rad, command.speed_mps)
+            command: Command, record_steps: bool) -> None:
+    """Write one step's row (B, columns) at robots ``sel``: the position and, with
+    ``record_steps``, the other STEP_COLUMNS."""
+    if not record_steps:
+        row[sel, :2] = obs.position
+        return
+    values = (obs.position[:, 0], obs.position[:, 1], obs.heading_rad, obs.concentration,
+              obs.concentration_norm, obs.wind_u, obs.wind_v, actions, command.heading_rad,
+              command.speed_mps)
     try:
-        stacked = np.array(values, dtype=np.float64)  # (8, n): one write instead of eight
+        stacked = np.array(values, dtype=np.float64)  # (10, n): one write instead of ten
     except ValueError:  # a value of another shape (e.g. a scalar speed from an override)
         stacked = None
     if stacked is not None and stacked.shape == (len(values), len(obs.agent_ids)):
-        row[sel, 2:] = stacked.T
+        row[sel] = stacked.T
         return
-    for j, value in enumerate(values, start=2):
+    for j, value in enumerate(values):
         row[sel, j] = value
 
 
@@ -278,10 +278,11 @@ def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray]
 
 def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tuple[str, ...],
                    info_columns: Mapping[str, np.ndarray], trial_ids: np.ndarray,
-                   outcome: np.ndarray, distance_units: np.ndarray,
+                   outcomes: np.ndarray, distance_units: np.ndarray,
                    counters: Mapping[str, np.ndarray], spec: EpisodeSpec,
                    area: Any) -> list[TrialResult]:
-    """The results of the robots ``ended_ids``, which all ended after ``n`` steps.
+    """The results of the robots ``ended_ids``, which all ended after ``n`` steps, with
+    ``outcomes`` (codes into _OUTCOMES).
 
     Their rows are copied out of the table in one go; each result's arrays are views of the
     copies: ``paths`` (robots, n + 1, 2) and ``block`` (robots, columns, n + 1), in which every
@@ -296,7 +297,7 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
     straight_m = (straight * area.unit_m).tolist()
     distance_m = (distance_units[ended_ids] * area.unit_m).tolist()
     trials = trial_ids[ended_ids].tolist()
-    outcomes = [_OUTCOMES[code] for code in outcome[ended_ids].tolist()]
+    members = [_OUTCOMES[code] for code in outcomes.tolist()]
     counts = {k: v[ended_ids].tolist() for k, v in counters.items()}
     time_s = n * spec.dt_s
     results = []
@@ -305,7 +306,7 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
         for key, col in info_columns.items():
             columns[key] = col[: n + 1, b].copy()
         results.append(TrialResult(
-            trial=trials[e], outcome=outcomes[e], steps=n, time_s=time_s,
+            trial=trials[e], outcome=members[e], steps=n, time_s=time_s,
             distance_m=distance_m[e], straight_line_m=straight_m[e], start=starts[e],
             final=finals[e], trajectory=paths[e], columns=columns,
             counters={k: c[e] for k, c in counts.items()}))

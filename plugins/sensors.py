@@ -46,7 +46,9 @@ class ChemicalSensor(Sensor):
             nb = self.plume.neighborhood(state.position, step)
             if self.config.noise_std > 0:
                 nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
-            mean = mean_of_nine(nb.reshape(len(nb), 9).T)  # = nb.mean(axis=(1, 2)), faster
+            # mean_of_nine(…) is nb.mean(axis=(1, 2)), bit for bit (for floats), and faster
+            mean = (mean_of_nine(nb.reshape(len(nb), 9).T) if nb.dtype.kind == "f"
+                    else nb.mean(axis=(1, 2)))
         norm = np.clip(mean / self.plume.concentration_scale, 0.0, 1.0)
         return {"concentration": nb[:, 1, 1], "neighborhood": nb, "concentration_norm": norm}
 

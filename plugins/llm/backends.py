@@ -41,6 +41,7 @@ import os
 import re
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
@@ -59,11 +60,16 @@ log = logging.getLogger(__name__)
 #: client refuses to send a request without some key
 NO_KEY = "sk-no-key-needed"
 CACHE_FOLDER = "llm_responses"
+#: replicas=0 starts one local server per core, up to this many
+MAX_AUTO_REPLICAS = 4
 
 
 def import_litellm():
     """Import litellm quietly (no telemetry, no "give feedback" banners, no network)."""
     os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+    # pydantic warns about litellm's own TypedDicts when litellm builds its error types; that
+    # is litellm's business, not the user's
+    warnings.filterwarnings("ignore", message=r".*`ReadOnly` qualifier", category=UserWarning)
     import litellm
 
     litellm.telemetry = False
@@ -295,7 +301,7 @@ class _LiteLLMCaller(LLMBackend):
         self._key_variable: str | None = None
         self._loop: _LoopThread | None = None
         self._lock = threading.Lock()
-        self._semaphore: asyncio.Semaphore | None = None
+        self._slots: asyncio.Queue | None = None  # free call slots, each naming its server
         folder = Path(config.cache_dir).expanduser() if config.cache_dir else Path(context.cache_dir) / CACHE_FOLDER
         self.cache: ResponseCache | None = ResponseCache(folder) if config.cache else None
         self.calls = 0  # HTTP attempts made (for tests and benchmarks)
@@ -306,8 +312,9 @@ class _LiteLLMCaller(LLMBackend):
         return {"temperature": cfg.temperature, "max_tokens": cfg.max_tokens, **cfg.params,
                 **dict(request.params)}
 
-    def _api_base_for(self, request_index: int) -> str | None:
-        return self._api_base
+    def _slot_bases(self) -> list[str | None]:
+        """One entry per request that may be in flight at once: the server it goes to."""
+        return [self._api_base] * self.config.concurrency
 
     def _scrub(self, text: str) -> str:
         key = self._api_key
@@ -328,7 +335,7 @@ class _LiteLLMCaller(LLMBackend):
         if not requests:
             return []
         future = self._ensure_loop().submit(self._batch(requests))
-        waves = math.ceil(len(requests) / self.config.concurrency)
+        waves = math.ceil(len(requests) / len(self._slot_bases()))
         try:
             return future.result(timeout=self.config.deadline_s * waves + 5.0)
         except concurrent.futures.TimeoutError:  # the per-request deadlines make this a safety net
@@ -346,11 +353,13 @@ class _LiteLLMCaller(LLMBackend):
         return await asyncio.wrap_future(self._ensure_loop().submit(self._batch(requests)))
 
     async def _batch(self, requests: list[ChatRequest]) -> list[Completion]:
-        if self._semaphore is None:  # created on (and bound to) the backend's loop
-            self._semaphore = asyncio.Semaphore(self.config.concurrency)
-        return list(await asyncio.gather(*(self._one(r, i) for i, r in enumerate(requests))))
+        if self._slots is None:  # created on (and bound to) the backend's loop
+            self._slots = asyncio.Queue()
+            for base in self._slot_bases():
+                self._slots.put_nowait(base)
+        return list(await asyncio.gather(*(self._one(r) for r in requests)))
 
-    async def _one(self, request: ChatRequest, index: int) -> Completion:
+    async def _one(self, request: ChatRequest) -> Completion:
         params = self._params(request)
         messages = [dict(m) for m in request.messages]
         key = cache_key(self.model_id, messages, params) if self.cache is not None else None
@@ -358,20 +367,23 @@ class _LiteLLMCaller(LLMBackend):
             hit = self.cache.get(key)
             if hit is not None:
                 return hit
-        assert self._semaphore is not None
-        async with self._semaphore:
-            t0 = time.monotonic()
-            deadline = self.config.deadline_s
-            try:
-                completion = await asyncio.wait_for(self._attempts(messages, params, index, t0), deadline)
-            except asyncio.TimeoutError:
-                completion = Completion("", latency_s=time.monotonic() - t0,
-                                        error=f"timeout: no reply within the deadline of {deadline:g} s")
+        assert self._slots is not None
+        base = await self._slots.get()  # waits while `concurrency` requests are in flight
+        t0 = time.monotonic()
+        deadline = self.config.deadline_s
+        try:
+            completion = await asyncio.wait_for(self._attempts(messages, params, base, t0), deadline)
+        except asyncio.TimeoutError:
+            completion = Completion("", latency_s=time.monotonic() - t0,
+                                    error=f"timeout: no reply within the deadline of {deadline:g} s")
+        finally:
+            self._slots.put_nowait(base)
         if key is not None and completion.error is None:
             self.cache.put(key, self.model_id, completion)
         return completion
 
-    async def _attempts(self, messages: list[dict], params: dict, index: int, t0: float) -> Completion:
+    async def _attempts(self, messages: list[dict], params: dict, api_base: str | None,
+                        t0: float) -> Completion:
         cfg = self.config
         failure = Failure("error", "no attempt made", False)
         attempts = 0
@@ -380,7 +392,7 @@ class _LiteLLMCaller(LLMBackend):
             self.calls += 1
             try:
                 response = await asyncio.wait_for(self._litellm.acompletion(
-                    model=self.model, messages=messages, api_base=self._api_base_for(index),
+                    model=self.model, messages=messages, api_base=api_base,
                     api_key=self._api_key, timeout=cfg.timeout_s, max_retries=0,
                     **params), cfg.timeout_s + 1.0)
                 return self._completion(response, time.monotonic() - t0)
@@ -418,7 +430,7 @@ class _LiteLLMCaller(LLMBackend):
         if self._loop is not None:
             self._loop.close()
             self._loop = None
-            self._semaphore = None
+            self._slots = None
 
 
 def _is_secret_name(name: str) -> bool:
@@ -485,22 +497,27 @@ class LocalConfig(CallConfig):
     alias: str = "smollm2"
     #: context length in tokens (a 5-shot prompt and a re-ask fit in 4096)
     n_ctx: int = 4096
-    #: CPU threads per server (0: all cores, divided among the replicas)
+    #: CPU threads per server (0: the cores divided among the replicas)
     n_threads: int = 0
-    #: server processes; requests are spread over them (each answers one at a time)
-    replicas: int = 1
+    #: server processes; a batch's requests are spread over them, because one server answers
+    #: one request at a time (0: one per core, at most 4)
+    replicas: int = 0
     #: how long to wait for the server to start
     ready_timeout_s: float = 120.0
     #: more arguments for ``python -m llama_cpp.server``
     server_args: List[str] = field(default_factory=list)
+    #: requests in flight per server (llama-cpp-python's answers one at a time, so more only
+    #: queue there; raise it for a ``url`` server with parallel slots)
+    concurrency: int = 1
+    #: seconds one attempt may take on the server (queueing is not counted: see concurrency)
     timeout_s: float = 120.0
     max_retries: int = 1
     max_tokens: int = 160
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.replicas < 1:
-            raise ValueError(f"replicas must be ≥ 1; got {self.replicas}")
+        if self.replicas < 0:
+            raise ValueError(f"replicas must be ≥ 0 (0: one per core); got {self.replicas}")
         if self.n_ctx < 256:
             raise ValueError(f"n_ctx must be ≥ 256; got {self.n_ctx}")
         if self.n_threads < 0:
@@ -523,7 +540,6 @@ class LocalLLMBackend(_LiteLLMCaller):
         self.model = f"openai/{config.alias}"
         self._api_key = NO_KEY
         self.servers: list[LlamaServer] = []
-        self._next = 0
         if config.url:
             self._bases = [config.url.rstrip("/")]
             self.model_id = f"{self.model}@{self._bases[0]}"
@@ -535,14 +551,18 @@ class LocalLLMBackend(_LiteLLMCaller):
         # the file's name and size identify the model in cache keys (hashing 100 MB per run
         # would cost more than it protects)
         self.model_id = f"local/{path.name}:{path.stat().st_size}"
-        threads = config.n_threads or max(1, (os.cpu_count() or 1) // config.replicas)
+        cores = os.cpu_count() or 1
+        replicas = config.replicas or min(cores, MAX_AUTO_REPLICAS)
+        threads = config.n_threads or max(1, cores // replicas)
         try:
-            for i in range(config.replicas):
+            for _ in range(replicas):  # all load at once, then each is waited for
                 server = LlamaServer(path, alias=config.alias, n_ctx=config.n_ctx,
                                      n_threads=threads, ready_timeout_s=config.ready_timeout_s,
                                      extra_args=[str(a) for a in config.server_args])
                 self.servers.append(server)
-                server.start()
+                server.launch()
+            for server in self.servers:
+                server.wait_ready()
         except ServerError as exc:
             self._stop_servers()
             raise ValueError(str(exc)) from None
@@ -551,15 +571,9 @@ class LocalLLMBackend(_LiteLLMCaller):
             raise
         self._bases = [s.api_base for s in self.servers]
 
-    def _api_base_for(self, request_index: int) -> str | None:
-        # round robin over the replicas; a batch spreads evenly, in order
-        base = self._bases[(self._next + request_index) % len(self._bases)]
-        return base
-
-    async def _batch(self, requests: list[ChatRequest]) -> list[Completion]:
-        out = await super()._batch(requests)
-        self._next = (self._next + len(requests)) % len(self._bases)
-        return out
+    def _slot_bases(self) -> list[str | None]:
+        # `concurrency` requests per server: a request goes to whichever server is free
+        return [base for _ in range(self.config.concurrency) for base in self._bases]
 
     def _stop_servers(self) -> None:
         for server in self.servers:

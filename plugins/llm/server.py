@@ -134,6 +134,7 @@ class LlamaServer:
         self._own_log = log_path is None
         self.port: int | None = None
         self.proc: subprocess.Popen | None = None
+        self._t0 = 0.0
 
     @property
     def api_base(self) -> str:
@@ -160,41 +161,53 @@ class LlamaServer:
             ServerError: the packages are missing, the model file does not exist, the process
                 exited, or it did not answer within ``ready_timeout_s`` (with its log's tail).
         """
-        if self.proc is not None and self.proc.poll() is None:
-            return self.api_base
-        missing = missing_server_packages()
-        if missing:
-            raise ServerError(f"the local model server needs {', '.join(missing)}: {INSTALL_HINT}")
-        if not self.model_path.is_file():
-            raise ServerError(f"model_path {str(self.model_path)!r} is not a file")
         for attempt in range(3):  # a port taken between free_port() and the bind: try another
+            self.launch()
             try:
-                return self._start_once(free_port(self.host))
+                return self.wait_ready()
             except ServerError as exc:
                 if "address already in use" not in str(exc).lower() or attempt == 2:
                     raise
         raise AssertionError("unreachable")
 
-    def _start_once(self, port: int) -> str:
-        if self._log_path is None or self._own_log:
+    def launch(self) -> None:
+        """Start the process without waiting for it (see :meth:`wait_ready`), so that several
+        servers can load their models at the same time."""
+        if self.proc is not None and self.proc.poll() is None:
+            return
+        missing = missing_server_packages()
+        if missing:
+            raise ServerError(f"the local model server needs {', '.join(missing)}: {INSTALL_HINT}")
+        if not self.model_path.is_file():
+            raise ServerError(f"model_path {str(self.model_path)!r} is not a file")
+        port = free_port(self.host)
+        if self._own_log:
             fd, name = tempfile.mkstemp(prefix="oslkit-llama-server-", suffix=".log")
             os.close(fd)
             self._log_path = Path(name)
         self._log_path.parent.mkdir(parents=True, exist_ok=True)
         env = dict(os.environ)
-        for var in ("OPENAI_API_KEY", "ANTHROPIC_API_KEY"):  # the child needs no credentials
-            env.pop(var, None)
+        for var in list(env):  # the child needs no credentials
+            if var.endswith(("_API_KEY", "_TOKEN", "_SECRET")):
+                env.pop(var)
+        # one OpenMP thread team per server: without this a busy core makes the others spin
+        env.setdefault("OMP_WAIT_POLICY", "PASSIVE")
         with open(self._log_path, "ab") as logfile:
             # stdin closed: the server never waits on a terminal
             self.proc = subprocess.Popen(self.command(port), stdin=subprocess.DEVNULL,
                                          stdout=logfile, stderr=subprocess.STDOUT, env=env)
         self.port = port
+        self._t0 = time.monotonic()
         with _LIVE_LOCK:
             _LIVE.add(self)
         log.info("starting the local model server for %s on %s:%d (pid %d)", self.model_path.name,
                  self.host, port, self.proc.pid)
-        t0 = time.monotonic()
-        deadline = t0 + self.ready_timeout_s
+
+    def wait_ready(self) -> str:
+        """Wait until the launched server answers ``GET /v1/models``; returns :attr:`api_base`."""
+        if self.proc is None:
+            raise ServerError("the server was not launched")
+        deadline = self._t0 + self.ready_timeout_s
         while True:
             code = self.proc.poll()
             if code is not None:
@@ -203,7 +216,8 @@ class LlamaServer:
                 raise ServerError(f"the local model server exited with status {code} while "
                                   f"starting; its output ends with:\n{tail}")
             if self._ready():
-                log.info("the local model server is ready after %.1f s", time.monotonic() - t0)
+                log.info("the local model server on port %d is ready after %.1f s", self.port,
+                         time.monotonic() - self._t0)
                 return self.api_base
             if time.monotonic() > deadline:
                 tail = self.log_tail()

@@ -10,8 +10,12 @@ Where it lives (one code path for all three; :class:`StoreConfig` chooses):
 
 Collection layout (what :meth:`MemoryStore.add` writes):
 
-* one named vector per collection, named after the embedder (``minilm``: 384 dimensions),
-  distance cosine; the vector is the embedding of the experience's scenario text;
+* one named vector per collection, named after the embedder (``minilm``: 384 dimensions):
+  the embedding of the experience's scenario text, scaled to unit length. The distance is
+  ``Dot``, which for unit vectors *is* the cosine similarity; Qdrant's ``Cosine`` would
+  re-normalise every vector it stores (changing the last bit of some, so an export → import
+  round trip would not be exact) and, in local mode, the whole collection on every query.
+  Existing collections with distance ``Cosine`` are read as well;
 * payload ``{"scenario": str, "reasoning": str, "action": int, "metadata": {…}}``;
 * point id: a UUID derived from the payload (so adding the same experience twice stores it once);
 * collection metadata ``{"oslkit": {"format": 1, "embedder": name, "embedder_options": {…},
@@ -156,6 +160,20 @@ def payload_experience(payload: Mapping[str, Any] | None) -> Experience:
                       metadata=dict(payload.get("metadata") or {}))
 
 
+def unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit L2 norm, leaving rows that already are (to float32 rounding) bit for
+    bit as they are, so that an export → import round trip keeps every vector exactly."""
+    norms = np.linalg.norm(vectors.astype(np.float64), axis=1)
+    off = np.abs(norms - 1.0) > 1e-6
+    if not off.any():
+        return vectors
+    if (norms[off] == 0).any():
+        raise ValueError("a zero vector has no direction; it cannot be compared by cosine")
+    out = vectors.copy()
+    out[off] = (vectors[off] / norms[off, None]).astype(np.float32)
+    return out
+
+
 def experience_id(exp: Experience) -> str:
     """A UUID derived from the experience's content: the same experience gets the same id."""
     text = json.dumps(experience_payload(exp), sort_keys=True, ensure_ascii=False)
@@ -166,7 +184,7 @@ def experience_id(exp: Experience) -> str:
 class Hit:
     """One retrieved point: its id, its cosine similarity to the query and the experience."""
 
-    id: str
+    id: str | int
     score: float
     experience: Experience
 
@@ -240,7 +258,9 @@ def _connect(config: StoreConfig, *, must_exist: bool = False) -> Any:
                 raise MemoryStoreError(f"cannot open {config.where()} as a memory folder: "
                                        f"{type(exc).__name__}: {exc}") from None
     key = _api_key(config)
-    client = QdrantClient(url=config.url, api_key=key, timeout=max(1, math.ceil(config.timeout_s)))
+    # check_compatibility=False: its version probe warns on its own; ours below reports clearly
+    client = QdrantClient(url=config.url, api_key=key, timeout=max(1, math.ceil(config.timeout_s)),
+                          check_compatibility=False)
     try:
         client.get_collections()
     except Exception as exc:  # connection refused, DNS, TLS, HTTP 401/403 …
@@ -311,9 +331,9 @@ def _check_compatible(layout: Layout, embedder: Embedder, collection: str, where
     fix = (f"configure embedder={layout.embedder} with the options it was built with"
            if layout.embedder else "configure the embedder that made them")
     raise EmbeddingMismatchError(
-        f"the collection {collection!r} in {where} holds {layout.describe()} ({layout.dim} "
-        f"dimensions), but the configured embedder is {embedder.describe()} ({embedder.dim} "
-        f"dimensions). Vectors of different embedders cannot be compared: {fix}, or rebuild the "
+        f"the collection {collection!r} in {where} holds {layout.describe()}, but the "
+        f"configured embedder is {embedder.describe()}. Vectors of different embedders cannot "
+        f"be compared: {fix}, or rebuild the "
         f"memory with this embedder (`python -m oslkit memory export …` then `memory import "
         f"--embedder {embedder.name} …` re-embeds every scenario)")
 
@@ -326,9 +346,9 @@ def _create(client: Any, name: str, embedder: Embedder) -> Layout:
     client.create_collection(
         collection_name=name,
         vectors_config={embedder.name: models.VectorParams(size=embedder.dim,
-                                                           distance=models.Distance.COSINE)},
+                                                           distance=models.Distance.DOT)},
         metadata={"oslkit": meta})
-    return Layout(vector=embedder.name, dim=embedder.dim, distance="Cosine",
+    return Layout(vector=embedder.name, dim=embedder.dim, distance="Dot",
                   embedder=embedder.name, embedder_options=embedder.options())
 
 
@@ -395,6 +415,7 @@ class MemoryStore:
             raise EmbeddingMismatchError(
                 f"vectors of shape {vectors.shape} for {len(experiences)} experiences; the "
                 f"collection {self.collection!r} needs ({len(experiences)}, {self.layout.dim})")
+        vectors = unit_rows(vectors)
         ids = list(ids) if ids is not None else [experience_id(e) for e in experiences]
         if len(ids) != len(experiences):
             raise ValueError(f"{len(ids)} ids for {len(experiences)} experiences")
@@ -430,6 +451,7 @@ class MemoryStore:
         if vectors.ndim != 2 or vectors.shape[1] != self.layout.dim:
             raise EmbeddingMismatchError(f"query vectors of shape {vectors.shape}; the collection "
                                          f"{self.collection!r} holds {self.layout.dim}-d vectors")
+        vectors = unit_rows(vectors)  # so that the dot product is the cosine similarity
         from qdrant_client import models
 
         requests = [models.QueryRequest(query=row, using=self.layout.vector, limit=int(k),
@@ -437,7 +459,7 @@ class MemoryStore:
                     for row in vectors.tolist()]
         with self._errors():
             responses = self.client.query_batch_points(self.collection, requests=requests)
-        return [[Hit(id=str(p.id), score=float(p.score), experience=payload_experience(p.payload))
+        return [[Hit(id=p.id, score=float(p.score), experience=payload_experience(p.payload))
                  for p in response.points] for response in responses]
 
     def search_texts(self, texts: Sequence[str], k: int,

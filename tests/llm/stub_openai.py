@@ -37,9 +37,12 @@ class StubServer:
     behaviour: Behaviour = field(default_factory=Behaviour)
     requests: list[dict[str, Any]] = field(default_factory=list)
     headers: list[dict[str, str]] = field(default_factory=list)
+    #: the most requests that were being answered at the same time
+    peak_in_flight: int = 0
 
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
+        self._in_flight = 0
         stub = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -60,6 +63,15 @@ class StubServer:
                     stub.requests.append(body)
                     stub.headers.append({k.lower(): v for k, v in self.headers.items()})
                     n = len(stub.requests)
+                    stub._in_flight += 1
+                    stub.peak_in_flight = max(stub.peak_in_flight, stub._in_flight)
+                try:
+                    self._answer(b, body, n)
+                finally:
+                    with stub._lock:
+                        stub._in_flight -= 1
+
+            def _answer(self, b: Behaviour, body: dict[str, Any], n: int) -> None:
                 if b.delay_s:
                     time.sleep(b.delay_s)
                 failing = b.status != 200 and (b.fail_times is None or n <= b.fail_times)
@@ -93,7 +105,10 @@ class StubServer:
                 except (BrokenPipeError, ConnectionResetError):  # the client gave up (timeout)
                     pass
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        class Server(ThreadingHTTPServer):
+            request_queue_size = 128  # the default backlog of 5 drops a burst of connections
+
+        self._server = Server(("127.0.0.1", 0), Handler)
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, daemon=True,
                                         name="stub-openai")
