@@ -14,8 +14,8 @@ The stored vectors are random unit vectors (building a collection of 100 000 by 
 scenarios would take most of an hour on two cores and change nothing in the search cost);
 each stored point carries a payload of realistic size (a scenario and a reasoning text). The
 queries are embedded with ``--queries`` (default ``minilm``: 10 real scenario texts through
-all-MiniLM-L6-v2; its embedding time for the batch is reported on its own line) or are random
-unit vectors (``--queries random``).
+all-MiniLM-L6-v2; its embedding time for the batch is reported on its own lines, with torch's
+default thread count and with one thread) or are random unit vectors (``--queries random``).
 
 Usage::
 
@@ -59,18 +59,22 @@ def _time(fn, repeats: int) -> list[float]:
     return out
 
 
-def _queries(kind: str, n: int, rng: np.random.Generator) -> tuple[np.ndarray, list[float] | None]:
+def _queries(kind: str, n: int,
+             rng: np.random.Generator) -> tuple[np.ndarray, dict[str, list[float]] | None]:
     if kind == "random":
         q = rng.normal(size=(n, DIM)).astype(np.float32)
         return q / np.linalg.norm(q, axis=1, keepdims=True), None
     from oslkit_plugins.memory import make_embedder
 
-    emb = make_embedder("minilm")
     texts = [SCENARIO.format(frame=i, x=rng.uniform(0, 200), y=rng.uniform(-110, 110),
                              c=rng.uniform(0, 8), w=rng.uniform(0.3, 1.0), d=rng.uniform(0, 360))
              for i in range(n)]
-    times = _time(lambda: emb.embed(texts), 10)
-    return emb.embed(texts), times
+    emb = make_embedder("minilm")
+    times = {"torch default threads": _time(lambda: emb.embed(texts), 10)}
+    # threads=1 sets torch's process-wide pool, so it is timed second
+    one = make_embedder("minilm", {"threads": 1})
+    times["threads=1"] = _time(lambda: one.embed(texts), 10)
+    return one.embed(texts), times
 
 
 def _payloads(n: int, rng: np.random.Generator):
@@ -169,9 +173,11 @@ def main(argv: list[str] | None = None) -> int:
             line += f" {statistics.median(cosine) * 1e3:.1f} |"
         out.write(line + "\n")
     if embed_times:
-        out.write(f"\nembedding the {args.batch} query texts with all-MiniLM-L6-v2: median "
-                  f"{statistics.median(embed_times) * 1e3:.0f} ms, p95 "
-                  f"{_pct(embed_times, 95) * 1e3:.0f} ms (independent of the memory's size)\n")
+        out.write(f"\nembedding the {args.batch} query texts with all-MiniLM-L6-v2 (independent "
+                  f"of the memory's size):\n")
+        for label, times in embed_times.items():
+            out.write(f"  {label}: median {statistics.median(times) * 1e3:.0f} ms, p95 "
+                      f"{_pct(times, 95) * 1e3:.0f} ms\n")
     return 0
 
 

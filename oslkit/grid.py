@@ -62,9 +62,9 @@ class GridIndex:
         return np.broadcast_to(iy3, (len(iy), 3, 3)), np.broadcast_to(ix3, (len(ix), 3, 3))
 
     def padded_flat(self, xy: np.ndarray) -> np.ndarray:
-        """iy · (nx + 2) + ix (B,) for the nearest cells (iy, ix) of positions (B, 2): add
-        ``center`` for their flat index in the padded layout, ``neighbor_offsets`` for their
-        neighbourhoods'."""
+        """iy · (nx + 2) + ix (B,) for the nearest cells (iy, ix) of positions (B, 2). A cell's
+        flat index in the padded layout is this + ``center`` (so read ``table[center:]`` at
+        it); its neighbourhood's are this + ``neighbor_offsets``."""
         if xy.dtype is not _FLOAT64 or xy.ndim != 2:
             iy, ix = self.cells(xy)  # same arithmetic, in the input's own precision
             return iy * self.padded_shape[1] + ix
@@ -170,7 +170,7 @@ class FramePlume(PlumeSource):
     def concentration(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
         table = self._conc_table
-        return table[step % len(table)].take(self._cells(xy) + self._index.center)
+        return table[step % len(table), self._index.center:].take(self._cells(xy))
 
     def neighborhood(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
@@ -190,13 +190,13 @@ class FramePlume(PlumeSource):
         self._ensure()
         frame, flat = step % len(self._conc_table), self._cells(xy)
         return (self._neighborhood(frame, flat),
-                self._mean_table[frame].take(flat + self._index.center))
+                self._mean_table[frame, self._index.center:].take(flat))
 
     def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
         self._ensure()
         table = self._wind_table
         # take(axis=0) copies whole (u, v) rows: several times faster than fancy indexing
-        return table[step % len(table)].take(self._cells(xy) + self._index.center, axis=0)
+        return table[step % len(table), self._index.center:].take(self._cells(xy), axis=0)
 
     def wind_with_speed(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
         """(``wind(xy, step)`` (B, 2), its speed (B,)); the speed is bit for bit
@@ -205,9 +205,9 @@ class FramePlume(PlumeSource):
             uv = self.wind(xy, step)
             return uv, np.hypot(uv[:, 0], uv[:, 1])
         self._ensure()
-        frame = step % len(self._wind_table)
-        flat = self._cells(xy) + self._index.center
-        return self._wind_table[frame].take(flat, axis=0), self._speed_table[frame].take(flat)
+        frame, center, flat = step % len(self._wind_table), self._index.center, self._cells(xy)
+        return (self._wind_table[frame, center:].take(flat, axis=0),
+                self._speed_table[frame, center:].take(flat))
 
     def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         conc, wind = self._ensure()

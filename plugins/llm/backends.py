@@ -465,7 +465,9 @@ class LiteLLMBackend(_LiteLLMCaller):
             env = {}
         missing = [v for v in env.get("missing_keys") or [] if _is_secret_name(v)]
         if not missing:
-            return None, None
+            # litellm reads the provider's usual variable itself; name it in auth errors
+            usual = f"{cfg.model.split('/', 1)[0].upper()}_API_KEY"
+            return None, usual if os.environ.get(usual) else None
         if cfg.api_base:  # a self-hosted server (vLLM, llama.cpp, LM Studio) usually needs none
             log.info("no %s set; calling %s at %s without an API key", "/".join(missing),
                      cfg.model, cfg.api_base)
@@ -570,6 +572,11 @@ class LocalLLMBackend(_LiteLLMCaller):
             self._stop_servers()
             raise
         self._bases = [s.api_base for s in self.servers]
+
+    @classmethod
+    def contract_example(cls, workdir: Path) -> dict[str, Any]:
+        """For contract checks: the real bundled model, one server, short answers, no cache."""
+        return {"replicas": 1, "max_tokens": 16, "cache": False}
 
     def _slot_bases(self) -> list[str | None]:
         # `concurrency` requests per server: a request goes to whichever server is free

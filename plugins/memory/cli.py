@@ -67,14 +67,17 @@ def cmd_info(args: argparse.Namespace) -> int:
     with _open(args, args.memory) as store:
         info = store.info()
         others = [c for c in store.collections() if c != store.collection]
+    opts = info["embedder_options"]
+    embedder = (info["embedder"] or "unknown") + (f" {json.dumps(opts, sort_keys=True)}"
+                                                  if opts else "")
+    vector = info["vector"] if info["vector"] is not None else "(unnamed)"
     out = sys.stdout
-    opts = json.dumps(info["embedder_options"], sort_keys=True) if info["embedder_options"] else ""
     out.write(f"memory:      {info['where']}\n"
               f"collection:  {info['collection']}\n"
               f"experiences: {info['points']}\n"
               f"dimension:   {info['dim']} ({info['distance']})\n"
-              f"embedder:    {info['embedder'] or 'unknown'} {opts}".rstrip() + "\n"
-              f"vector:      {info['vector'] if info['vector'] is not None else '(unnamed)'}\n")
+              f"embedder:    {embedder}\n"
+              f"vector:      {vector}\n")
     if others:
         out.write(f"other collections: {', '.join(others)}\n")
     return 0

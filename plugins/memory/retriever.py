@@ -63,13 +63,16 @@ class QdrantRetriever(Retriever):
         super().__init__(config, context)
         self.embedder = make_embedder(config.embedder, config.embedder_options)
         self.embedder.check_available()  # before opening anything: fail fast and cheaply
-        self.store: MemoryStore = open_store(config, embedder=self.embedder,
-                                             create_if_missing=config.create_if_missing,
-                                             read_only=config.read_only)
+        # an in-memory collection filled from a file must first be created and written
+        seeding = bool(config.import_jsonl)
+        self.store: MemoryStore = open_store(
+            config, embedder=self.embedder, create_if_missing=config.create_if_missing or seeding,
+            read_only=config.read_only and not seeding)
         try:
-            if config.import_jsonl:
+            if seeding:
                 header, records = read_jsonl(Path(config.import_jsonl).expanduser())
                 import_records(self.store, header, records)
+                self.store.read_only = config.read_only
             log.info("memory %r in %s: %d experiences, %s, k=%d%s", config.collection,
                      self.store.where, self.store.count(), self.embedder.describe(), config.k,
                      f", min_score={config.min_score:g}" if config.min_score is not None else "")

@@ -82,7 +82,7 @@ def test_the_llm_policy_decides_with_the_real_model(local):
     n = 2
     encoder = ScenarioEncoder(ScenarioConfig(), BuildContext(slot="encoder", rng=np.random.default_rng(0)))
     ctx = BuildContext(slot="policy", rng=np.random.default_rng(0), components={"llm_backend": local})
-    policy = LLMPolicy(LLMPolicyConfig(max_tokens=40), ctx)
+    policy = LLMPolicy(LLMPolicyConfig(max_tokens=24), ctx)
     obs = make_observation(n)
     policy.reset(n)
     d = policy.decide(obs, encoder.encode(obs), Retrieved.empty(n))
@@ -141,19 +141,21 @@ def test_a_missing_model_path_is_a_config_error(tmp_path):
         LocalConfig(model_path=str(tmp_path / "nope.gguf"))
 
 
+# what LocalLLMBackend does with its servers (close() stops them), without litellm's import time
 CHILD = textwrap.dedent("""
-    import sys, time
-    import numpy as np
-    from pathlib import Path
-    from oslkit.interfaces import BuildContext
-    from oslkit_plugins.llm.backends import LocalConfig, LocalLLMBackend
-    ctx = BuildContext(slot="llm_backend", rng=np.random.default_rng(0), cache_dir=Path(sys.argv[1]))
-    backend = LocalLLMBackend(LocalConfig(replicas=1, cache=False), ctx)
+    import time
+    from oslkit_plugins.llm.server import LlamaServer, bundled_model_path
+    servers = [LlamaServer(bundled_model_path()) for _ in range(2)]
     try:
-        print(" ".join(str(s.proc.pid) for s in backend.servers), flush=True)
+        for s in servers:
+            s.launch()
+        for s in servers:
+            s.wait_ready()
+        print(" ".join(str(s.proc.pid) for s in servers), flush=True)
         time.sleep(120)
     finally:
-        backend.close()
+        for s in servers:
+            s.stop()
 """)
 
 
@@ -161,7 +163,7 @@ CHILD = textwrap.dedent("""
 def test_no_server_outlives_the_process_that_started_it(tmp_path, sig):
     if sig == signal.SIGKILL and not sys.platform.startswith("linux"):
         pytest.skip("a killed parent is covered by Linux's parent-death signal only")
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(tmp_path)], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:

@@ -196,3 +196,10 @@ def test_the_documented_command_builds_a_memory_the_tools_read(run_cli, tmp_path
                                "task.embedder=hashing", "plume_source.flip=true",
                                "output.progress=false")
     assert status == 2 and "original map only" in out + err and "Traceback" not in out + err
+
+
+def test_the_build_memory_experiment_composes_the_paper_setup(tmp_path):
+    cfg = compose(["+experiment=build_memory", f"task.path={tmp_path}"])
+    assert cfg.task.name == "build_memory" and cfg.encoder.name == "scenario"
+    assert cfg.policy.name == "moth" and cfg.plume_source.flip is False
+    assert cfg.task.max_experiences == 2000

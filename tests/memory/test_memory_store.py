@@ -229,3 +229,16 @@ def test_config_checks_give_sentences():
         QdrantConfig(url="http://localhost:6333", api_key_env="sk-123 secret")
     with pytest.raises(ValueError, match="import_jsonl"):
         QdrantConfig(path="/tmp/x", import_jsonl="/tmp/x.jsonl")
+
+
+def test_an_export_file_seeds_a_read_only_in_memory_retriever(tmp_path):
+    config = QdrantConfig(**QdrantRetriever.contract_example(tmp_path), read_only=True)
+    r = QdrantRetriever(config, BuildContext(slot="retriever", rng=np.random.default_rng(0)))
+    try:
+        assert r.store.count() == 5
+        with pytest.raises(ReadOnlyMemoryError):
+            r.add(make_experiences(1))
+        best = r.retrieve(Encoded(texts=["the odor concentration at the robot is 6.80"]), k=1)
+        assert best.experiences[0][0].action == 0
+    finally:
+        r.close()
