@@ -196,10 +196,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.profile:
             profile(args, cache_dir, args.batches[0], records_modes[0])
 
+    mean_steps = rows[0].agent_steps / rows[0].episodes
     print(f"# loop throughput: {args.experiment}, policy={args.policy}, {args.episodes} episodes, "
           f"time limit {args.time_limit_s:g} s, start x {args.x_range[0]:g}…{args.x_range[1]:g}, "
-          f"y {args.y_range[0]:g}…{args.y_range[1]:g}; {rows[0].agent_steps / rows[0].episodes:.0f} "
-          f"steps per episode on average, the longest {rows[0].lockstep_steps}")
+          f"y {args.y_range[0]:g}…{args.y_range[1]:g}; {mean_steps:.0f} steps per episode on "
+          f"average, the longest {rows[0].lockstep_steps}")
     print(f"# Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, "
           f"{os.cpu_count()} CPUs, {pinned}, 1 BLAS/OpenMP thread; best, median and worst of "
           f"{args.repeats} repeats ({args.single_repeats} at batch 1)")

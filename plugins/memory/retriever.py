@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass
+import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, List, Optional, Sequence
 
 from oslkit.errors import ConfigError
 from oslkit.interfaces import BuildContext, Retriever
@@ -41,9 +42,16 @@ class QdrantConfig(StoreConfig):
     #: an export file (``memory export``) loaded into an in-memory collection at start: a
     #: run-private memory with no folder to lock (only with path and url unset)
     import_jsonl: Optional[str] = None
+    #: when ``path`` holds no memory yet, build one there first, by running
+    #: ``python -m oslkit +experiment=build_memory task.path=<path> <build_overrides…>`` (moth
+    #: teacher, original map) in a child process; the next runs reuse it
+    build_if_missing: bool = False
+    build_overrides: List[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.build_if_missing and self.mode != StoreMode.local:
+            raise ValueError("build_if_missing needs path: a local memory folder to build into")
         if self.k < 0:
             raise ValueError(f"k must be ≥ 0 (0, 3 and 5 are the paper's); got {self.k}")
         if self.min_score is not None and not -1.0 <= self.min_score <= 1.0:
@@ -52,6 +60,38 @@ class QdrantConfig(StoreConfig):
             raise ValueError("import_jsonl loads a file into an in-memory collection; with path "
                              "or url set, import once with `python -m oslkit memory import "
                              "FILE.jsonl DIR` instead")
+
+
+def build_memory_folder(path: Path, config: QdrantConfig, cache_dir: Path) -> None:
+    """Build the memory at ``path`` unless it exists, with the user-facing builder command in a
+    child process (a Hydra run cannot compose a second config in-process). A lock file makes
+    concurrent runs wait for one build instead of racing."""
+    import fcntl
+    import subprocess
+    import sys
+
+    if path.exists() and any(path.iterdir()):
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.parent / f".{path.name}.build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists() and any(path.iterdir()):
+            return  # another run built it while we waited
+        tmp = path.parent / f".{path.name}.building"
+        shutil.rmtree(tmp, ignore_errors=True)
+        log_dir = path.parent / f"{path.name}.build-log"
+        argv = [sys.executable, "-m", "oslkit", "+experiment=build_memory", f"task.path={tmp}",
+                f"task.collection={config.collection}", f"task.embedder={config.embedder}",
+                f"cache_dir={cache_dir}", f"hydra.run.dir={log_dir}", "output.progress=false",
+                *config.build_overrides]
+        log.info("no memory in %s yet: building it (moth teacher, original map); log in %s",
+                 path, log_dir)
+        done = subprocess.run(argv, capture_output=True, text=True)
+        if done.returncode != 0:
+            tail = (done.stderr or done.stdout).strip().splitlines()[-5:]
+            raise ConfigError(f"building the memory {path} failed (exit {done.returncode}): "
+                              + " | ".join(tail) + f" — command: {' '.join(argv[1:])}")
+        tmp.rename(path)  # complete or absent: an interrupted build is never mistaken for a memory
 
 
 class QdrantRetriever(Retriever):
@@ -63,6 +103,8 @@ class QdrantRetriever(Retriever):
         super().__init__(config, context)
         self.embedder = make_embedder(config.embedder, config.embedder_options)
         self.embedder.check_available()  # before opening anything: fail fast and cheaply
+        if config.build_if_missing:
+            build_memory_folder(Path(config.path).expanduser(), config, context.cache_dir)
         # an in-memory collection filled from a file must first be created and written
         seeding = bool(config.import_jsonl)
         self.store: MemoryStore = open_store(
