@@ -13,7 +13,7 @@ from .types import Outcome, SearchArea
 __all__ = ["RunInfo", "TrialResult"]
 
 
-@dataclass(frozen=True)
+@dataclass(eq=False, slots=True)  # not frozen: a frozen __init__ costs ~3× more per trial
 class TrialResult:
     """One finished episode.
 
@@ -27,6 +27,8 @@ class TrialResult:
         columns: per-step records (each (steps + 1,)): the row of step k holds what was sensed
             and decided at step k; the last row holds the final position only.
         counters: per-trial event counts (e.g. decoder fallbacks of an LLM policy).
+
+    Treat it as read-only: observers receive the same object.
     """
 
     trial: int

@@ -242,15 +242,24 @@ class ActionSet:
     wind_offsets_rad: tuple[float, ...] | None = None
     absolute_rad: tuple[float, ...] | None = None
 
+    def __post_init__(self) -> None:
+        given = [t for t in (self.wind_offsets_rad, self.absolute_rad) if t is not None]
+        if len(given) != 1 or len(given[0]) != len(self.labels):
+            raise ValueError(f"action set {self.name!r}: give wind_offsets_rad or absolute_rad, "
+                             f"one angle per label")
+        # the angle table as an array once, not per step
+        object.__setattr__(self, "_table", np.asarray(given[0], dtype=np.float64))
+
     @property
     def n(self) -> int:
         return len(self.labels)
 
     def headings(self, actions: np.ndarray, wind_direction_rad: np.ndarray) -> np.ndarray:
         """Heading φ (B,) in radians for integer actions (B,)."""
+        angles = self._table.take(actions)
         if self.wind_offsets_rad is not None:
-            return wind_direction_rad + np.asarray(self.wind_offsets_rad)[actions]
-        return np.asarray(self.absolute_rad)[actions] + 0.0 * wind_direction_rad
+            return wind_direction_rad + angles
+        return angles + 0.0 * wind_direction_rad
 
 
 #: The paper's actions (Eq. 4): 0 = surge, φ = α + 180° (against the wind); 1 = cast,
