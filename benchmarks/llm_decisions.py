@@ -8,11 +8,12 @@ server on 127.0.0.1, called through litellm, cache off), in the same run:
 * **batched**: the 10 requests of a step sent concurrently (what the LLM policy does);
 * **one at a time**: the same 10 requests, each waiting for the previous one.
 
-It reports per-decision latency (median, p95: what a robot waits, queueing included), decisions
-per second, prompt and completion tokens per second, and how many replies the action decoder
-could read, and compares the latency with the paper's reported minimum LLM inference time of
-3.59 s per decision. With ``--replicas 1,2`` it repeats everything with two server processes
-(requests spread over them), since one llama-cpp-python server answers one request at a time.
+It reports the latency of one decision (median, p95: the model's time for one request, from
+the moment a server takes it), the wall time of one step (all robots decided), decisions per
+second, prompt and completion tokens per second, and how many replies the action decoder could
+read, and compares them with the paper's reported minimum LLM inference time of 3.59 s per
+decision. With ``--replicas 1,2`` it repeats everything with two server processes (a batch's
+requests spread over them), since one llama-cpp-python server answers one request at a time.
 
 Usage::
 
@@ -42,6 +43,7 @@ PAPER_MIN_S = 3.59  # the paper's minimum LLM inference time per decision
 class Row:
     mode: str
     replicas: int
+    rounds: int
     decisions: int
     wall_s: float
     latencies: list[float]
@@ -110,7 +112,7 @@ def measure(backend, requests, mode: str, replicas: int, rounds: int) -> Row:
             ct += c.completion_tokens
             err += c.error is not None
             ok += decode_action(c.text).action is not None
-    return Row(mode, replicas, len(requests) * rounds, wall, lat, pt, ct, ok, err)
+    return Row(mode, replicas, rounds, len(requests) * rounds, wall, lat, pt, ct, ok, err)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,30 +145,33 @@ def main(argv: list[str] | None = None) -> int:
                                                   n_threads=args.threads, timeout_s=600,
                                                   max_retries=0), ctx)
             start_s = time.perf_counter() - t0
+            threads = backend.servers[0].n_threads
             try:
                 backend.complete(requests[:1])  # warm-up: first-call setup is not a decision
                 for mode in ("batched", "one at a time"):
                     rows.append(measure(backend, requests, mode, replicas, args.rounds))
             finally:
                 backend.close()
-            print(f"# {replicas} server(s) started in {start_s:.1f} s")
+            print(f"# {replicas} server(s) × {threads} thread(s) started in "
+                  f"{start_s:.1f} s", flush=True)
     print()
     head = (f"{'mode':<14} {'servers':>7} {'decisions':>9} {'median s':>9} {'p95 s':>7} "
-            f"{'decisions/s':>11} {'prompt tok':>10} {'prompt tok/s':>12} {'gen tok/s':>9} "
-            f"{'readable':>8} {'errors':>6}")
+            f"{'step s':>7} {'decisions/s':>11} {'prompt tok':>10} {'prompt tok/s':>12} "
+            f"{'gen tok/s':>9} {'readable':>8} {'errors':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r.mode:<14} {r.replicas:>7} {r.decisions:>9} {r.pct(50):>9.2f} {r.pct(95):>7.2f} "
-              f"{r.per_s:>11.3f} {r.prompt_tokens / r.decisions:>10.0f} "
+              f"{r.wall_s / r.rounds:>7.1f} {r.per_s:>11.3f} {r.prompt_tokens / r.decisions:>10.0f} "
               f"{r.prompt_tokens / r.wall_s:>12.0f} {r.completion_tokens / r.wall_s:>9.1f} "
               f"{r.decoded / r.decisions:>8.0%} {r.errors:>6}")
     print()
+    print("median s, p95 s: one decision's latency; step s: wall time to decide all robots once")
     for r in rows:
         per_decision = r.wall_s / r.decisions
-        print(f"{r.mode}, {r.replicas} server(s): {per_decision:.2f} s of wall time per decision "
-              f"({PAPER_MIN_S / per_decision:.1f}× the paper's {PAPER_MIN_S} s minimum); median "
-              f"latency a robot waits {r.pct(50):.2f} s")
+        print(f"{r.mode}, {r.replicas} server(s): {per_decision:.2f} s of wall time per decision, "
+              f"median latency {r.pct(50):.2f} s; the paper's minimum is {PAPER_MIN_S} s per "
+              f"decision ({r.pct(50) / PAPER_MIN_S:.1f}× that)")
     return 0
 
 

@@ -267,9 +267,9 @@ def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions:
 def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray], key: str,
                  value: Any, step: int, ids: np.ndarray, rows: int, batch: int) -> None:
     """Numeric per-robot info arrays become step columns; boolean ones are also counted."""
-    arr = np.asarray(value) if not isinstance(value, (list, tuple)) or len(value) == len(ids) else None
-    if arr is None or arr.shape != (len(ids),) or arr.dtype.kind not in "biuf":
-        return  # text and structured info is for decision recorders, not step columns
+    if not isinstance(value, np.ndarray) or value.shape != (len(ids),) or value.dtype.kind not in "biuf":
+        return  # lists (texts, prompts, replies) are for decision recorders, not step columns
+    arr = value
     col = columns.setdefault(f"info.{key}", np.full((rows, batch), np.nan))
     col[step, ids] = arr
     if arr.dtype.kind == "b":

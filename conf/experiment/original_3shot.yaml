@@ -1,0 +1,25 @@
+# @package _global_
+# The knowledge-driven LLM policy (paper Sec. 3.2) on the original map, 3 retrieved experiences
+# per decision. Offline by default: SmolLM2-135M-Instruct served on 127.0.0.1 (its decisions are
+# close to chance; point it at a real model with llm_backend=litellm llm_backend.model=…).
+# The memory is built on first use (moth teacher, original map) under the cache folder.
+defaults:
+  - override /policy: llm
+  - override /encoder: scenario
+  - override /retriever: qdrant
+  - override /llm_backend: smollm2
+
+experiment: original_3shot
+episode:
+  trials: 10
+plume_source:
+  flip: false
+retriever:
+  k: 3
+  path: ${cache_dir}/memory/windtunnel_moth
+  build_if_missing: true
+  # several runs (a sweep) may read one memory folder
+  read_only: true
+  embedder_options:
+    # one torch thread embeds a batch of 10 scenarios faster here than torch's default
+    threads: 1
