@@ -136,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
           f"python {platform.python_version()}")
     print(f"# batch {args.batch}, {args.shots}-shot prompts, max_tokens {args.max_tokens}, "
           f"temperature 0, {args.rounds} rounds per mode, cache off")
+    print(f"# load average before: {os.getloadavg()[0]:.2f} (other work on the cores slows "
+          f"every figure)")
     rows: list[Row] = []
     with tempfile.TemporaryDirectory() as tmp:
         for replicas in [int(r) for r in args.replicas.split(",")]:
@@ -165,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r.wall_s / r.rounds:>7.1f} {r.per_s:>11.3f} {r.prompt_tokens / r.decisions:>10.0f} "
               f"{r.prompt_tokens / r.wall_s:>12.0f} {r.completion_tokens / r.wall_s:>9.1f} "
               f"{r.decoded / r.decisions:>8.0%} {r.errors:>6}")
+    print(f"# load average after: {os.getloadavg()[0]:.2f}")
     print()
     print("median s, p95 s: one decision's latency; step s: wall time to decide all robots once")
     for r in rows:

@@ -502,8 +502,9 @@ class LocalConfig(CallConfig):
     #: CPU threads per server (0: the cores divided among the replicas)
     n_threads: int = 0
     #: server processes; a batch's requests are spread over them, because one server answers
-    #: one request at a time (0: one per core, at most 4)
-    replicas: int = 0
+    #: one request at a time (0: one per core, at most 4). On 2 cores, 2 servers × 1 thread
+    #: decide a batch about as fast as 1 × 2 threads, and a lone request at half the speed
+    replicas: int = 1
     #: how long to wait for the server to start
     ready_timeout_s: float = 120.0
     #: more arguments for ``python -m llama_cpp.server``
