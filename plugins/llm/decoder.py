@@ -5,7 +5,7 @@ answer at the end):
 
 1. the paper's format: ``Response to user:#### 0`` (any ``#### <id>``);
 2. JSON: ``{"action": 1, ...}`` (parsed with :func:`json.loads`, never evaluated);
-3. a label: ``Action: 1``, ``answer = 0``, ``Decision: (1)``;
+3. a label: ``Action: 1``, ``answer = 0``, ``Decision: (1)``, ``the action of 1`` (SmolLM2's habit);
 4. a bare id: the whole reply is ``0`` or ``1`` (with punctuation);
 5. a phrase: "against the wind" / "upwind" / "surge" → 0, "across the wind" / "crosswind" /
    "cast" → 1 (only when exactly one of the two meanings is mentioned).
@@ -24,7 +24,7 @@ from typing import Iterable
 __all__ = ["DecodeResult", "decode_action"]
 
 _PAPER = re.compile(r"####\s*\(?\s*(-?\d+)")
-_LABEL = re.compile(r"\b(?:action|answer|decision|choice)\s*(?:id)?\s*(?:is|[:=])?\s*[\(\[\"'*]*\s*(-?\d+)\b",
+_LABEL = re.compile(r"\b(?:action|answer|decision|choice)\s*(?:id)?\s*(?:is|of|[:=])?\s*[\(\[\"'*]*\s*(-?\d+)\b",
                     re.IGNORECASE)
 _BARE = re.compile(r"^\s*[(\[\"'*]*\s*(-?\d+)\s*[)\]\"'*.!]*\s*$")
 _DECODER = json.JSONDecoder()

@@ -47,20 +47,30 @@ SERVER_MODULES = ("llama_cpp", "uvicorn", "fastapi", "sse_starlette", "starlette
 
 # The child sets PR_SET_PDEATHSIG (Linux) so it gets SIGTERM when its parent dies, then checks
 # that the parent is still the one that started it (it may have died before prctl ran), then
-# runs the server module as ``python -m llama_cpp.server`` would.
+# runs the server module as ``python -m llama_cpp.server`` would. Orphaned, it removes its own
+# temporary log on the way out, since nobody else will.
 _LAUNCHER = """\
 import os, runpy, signal, sys
-parent = int(sys.argv[1])
+parent, log = int(sys.argv[1]), sys.argv[2]
 if sys.platform.startswith("linux"):
     try:
         import ctypes
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))
     except Exception:
         pass
-if os.getppid() != parent:
-    sys.exit(1)
-sys.argv = ["llama_cpp.server", *sys.argv[2:]]
-runpy.run_module("llama_cpp.server", run_name="__main__", alter_sys=True)
+# uvicorn re-raises a SIGTERM after its graceful shutdown; let that be an exit that runs finally
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+try:
+    if os.getppid() != parent:
+        sys.exit(1)
+    sys.argv = ["llama_cpp.server", *sys.argv[3:]]
+    runpy.run_module("llama_cpp.server", run_name="__main__", alter_sys=True)
+finally:
+    if log and os.getppid() != parent:
+        try:
+            os.unlink(log)
+        except OSError:
+            pass
 """
 
 
@@ -144,7 +154,8 @@ class LlamaServer:
         return f"http://{self.host}:{self.port}/v1"
 
     def command(self, port: int) -> list[str]:
-        return [sys.executable, "-c", _LAUNCHER, str(os.getpid()),
+        own_log = str(self._log_path) if self._own_log and self._log_path else ""
+        return [sys.executable, "-c", _LAUNCHER, str(os.getpid()), own_log,
                 "--model", str(self.model_path), "--model_alias", self.alias,
                 "--host", self.host, "--port", str(port),
                 "--n_ctx", str(self.n_ctx), "--n_threads", str(self.n_threads),
@@ -183,7 +194,7 @@ class LlamaServer:
         if not self.model_path.is_file():
             raise ServerError(f"model_path {str(self.model_path)!r} is not a file")
         port = free_port(self.host)
-        if self._own_log:
+        if self._own_log or self._log_path is None:
             fd, name = tempfile.mkstemp(prefix="oslkit-llama-server-", suffix=".log")
             os.close(fd)
             self._log_path = Path(name)
@@ -213,20 +224,20 @@ class LlamaServer:
         while True:
             code = self.proc.poll()
             if code is not None:
-                tail = self.log_tail()
-                self._forget()
+                reason, where = self._failure()
+                self._forget(keep_log=True)
                 raise ServerError(f"the local model server exited with status {code} while "
-                                  f"starting; its output ends with:\n{tail}")
+                                  f"starting: {reason}{where}")
             if self._ready():
                 log.info("the local model server on port %d is ready after %.1f s", self.port,
                          time.monotonic() - self._t0)
                 return self.api_base
             if time.monotonic() > deadline:
-                tail = self.log_tail()
-                self.stop()
+                self.stop(keep_log=True)
+                reason, where = self._failure()
                 raise ServerError(f"the local model server did not answer within "
-                                  f"{self.ready_timeout_s:g} s (ready_timeout_s); its output "
-                                  f"ends with:\n{tail}")
+                                  f"{self.ready_timeout_s:g} s (ready_timeout_s); its last "
+                                  f"output: {reason}{where}")
             time.sleep(0.2)
 
     def _ready(self) -> bool:
@@ -236,6 +247,13 @@ class LlamaServer:
                 return resp.status == 200
         except (urllib.error.URLError, OSError, ValueError):
             return False
+
+    def _failure(self) -> tuple[str, str]:
+        """(the last line the server printed — a Python error's message, usually; where its
+        whole output is kept)."""
+        last = self.log_tail(1)
+        where = f" (its whole output: {self._log_path})" if self._log_path else ""
+        return last, where
 
     def log_tail(self, lines: int = 20) -> str:
         """The last ``lines`` lines of the server's output."""
@@ -249,8 +267,9 @@ class LlamaServer:
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
-    def stop(self, timeout_s: float = 10.0) -> None:
-        """Terminate the server, kill it if it has not exited after ``timeout_s``, and reap it."""
+    def stop(self, timeout_s: float = 10.0, keep_log: bool = False) -> None:
+        """Terminate the server, kill it if it has not exited after ``timeout_s``, and reap it.
+        Its temporary log is removed unless ``keep_log``."""
         proc = self.proc
         if proc is not None and proc.poll() is None:
             proc.send_signal(signal.SIGTERM)
@@ -261,12 +280,16 @@ class LlamaServer:
                 proc.kill()
                 proc.wait(timeout=timeout_s)
             log.info("stopped the local model server (pid %d)", proc.pid)
-        self._forget()
+        self._forget(keep_log)
 
-    def _forget(self) -> None:
+    def _forget(self, keep_log: bool = False) -> None:
         with _LIVE_LOCK:
             _LIVE.discard(self)
-        if self._own_log and self._log_path is not None and not self.running:
+        if not self._own_log or self._log_path is None or self.running:
+            return
+        if keep_log:  # an error message names it: it is the user's now, never removed by us
+            self._own_log = False
+        else:
             Path(self._log_path).unlink(missing_ok=True)
             self._log_path = None
 

@@ -125,15 +125,19 @@ def test_a_file_that_is_no_model_fails_fast_with_the_server_output(tmp_path):
     with pytest.raises(ValueError, match="exited with status") as err:
         LocalLLMBackend(LocalConfig(model_path=str(bad), replicas=1, ready_timeout_s=60), ctx)
     assert time.monotonic() - t0 < 60
-    assert "its output ends with" in str(err.value)
+    assert "Failed to load model" in str(err.value)  # the server's own words
+    log = Path(str(err.value).split("its whole output: ")[1].rstrip(")"))
+    assert "Traceback" in log.read_text()  # kept for a closer look
+    log.unlink()
     assert not [s for s in server_mod._LIVE if s.model_path == bad]  # nothing left running
 
 
 def test_a_server_that_is_not_ready_in_time_is_stopped(tmp_path):
     server = LlamaServer(bundled_model_path(), ready_timeout_s=0.05)
-    with pytest.raises(ServerError, match="did not answer within 0.05 s"):
+    with pytest.raises(ServerError, match="did not answer within 0.05 s") as err:
         server.start()
     assert not server.running and server not in server_mod._LIVE
+    Path(str(err.value).split("its whole output: ")[1].rstrip(")")).unlink()  # named, so kept
 
 
 def test_a_missing_model_path_is_a_config_error(tmp_path):
@@ -152,6 +156,7 @@ CHILD = textwrap.dedent("""
         for s in servers:
             s.wait_ready()
         print(" ".join(str(s.proc.pid) for s in servers), flush=True)
+        print(" ".join(str(s._log_path) for s in servers), flush=True)
         time.sleep(120)
     finally:
         for s in servers:
@@ -169,6 +174,8 @@ def test_no_server_outlives_the_process_that_started_it(tmp_path, sig):
     try:
         line = proc.stdout.readline()  # the server pids, once they are ready
         pids = [int(p) for p in line.split()]
+        logs = [Path(p) for p in proc.stdout.readline().split()]
+        assert all(log.is_file() for log in logs)
         assert pids and all(alive(p) for p in pids), proc.stderr.read() if proc.poll() is not None else line
         proc.send_signal(sig)
         proc.wait(timeout=60)
@@ -176,6 +183,7 @@ def test_no_server_outlives_the_process_that_started_it(tmp_path, sig):
         while any(alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not any(alive(p) for p in pids)
+        assert not any(log.exists() for log in logs)  # no temporary file is left either
     finally:
         if proc.poll() is None:
             proc.kill()

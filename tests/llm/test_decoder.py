@@ -21,6 +21,7 @@ from oslkit_plugins.llm.decoder import decode_action
     ("answer = 0", 0, "label"),
     ("Decision: (1)", 1, "label"),
     ("Action: **0**", 0, "label"),
+    ("The robot should take the action of 1.", 1, "label"),
     ("1", 1, "bare"),
     ("  0. ", 0, "bare"),
     ("I will move against the wind direction.", 0, "phrase"),
