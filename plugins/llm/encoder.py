@@ -20,6 +20,8 @@ import numpy as np
 from oslkit.interfaces import Encoder
 from oslkit.types import Encoded, Observation
 
+from .templates import check_template
+
 DEFAULT_TEMPLATE = (
     "Frame {frame}: the robot is at position ({x:.0f}, {y:.0f}). The odor concentration at the "
     "robot is {concentration:.2f}. The wind speed is {wind_speed_mps:.2f} m/s and the wind "
@@ -37,11 +39,7 @@ class ScenarioConfig:
     hint_text: str = DEFAULT_HINT
 
     def __post_init__(self) -> None:
-        try:
-            self.template.format_map(_example_fields())
-        except (KeyError, IndexError, ValueError, AttributeError) as exc:
-            raise ValueError(f"template is not a valid format string with the fields "
-                             f"{sorted(_example_fields())}: {exc!r}") from None
+        check_template("template", self.template, _example_fields())
 
 
 def _example_fields() -> dict[str, float]:

@@ -19,6 +19,8 @@ from typing import Sequence
 
 from oslkit.types import Experience
 
+from .templates import check_template
+
 __all__ = ["PromptConfig", "build_messages", "answer_line"]
 
 SYSTEM_PROMPT = (
@@ -43,12 +45,8 @@ class PromptConfig:
     answer: str = ANSWER
 
     def __post_init__(self) -> None:
-        for name, fields in (("question", {"scenario": ""}), ("answer", {"action": 0})):
-            try:
-                getattr(self, name).format_map(fields)
-            except (KeyError, IndexError, ValueError, AttributeError) as exc:
-                raise ValueError(f"prompt.{name} must be a format string using only "
-                                 f"{sorted(fields)}: {exc!r}") from None
+        check_template("prompt.question", self.question, {"scenario": ""})
+        check_template("prompt.answer", self.answer, {"action": 0})
 
 
 def answer_line(action: int, prompt: PromptConfig) -> str:

@@ -38,6 +38,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from oslkit import hookimpl
+from oslkit_plugins.llm.templates import check_template
 from oslkit.errors import ConfigError
 from oslkit.progress import ProgressBar
 from oslkit.recording import atomic_write_text
@@ -121,17 +122,9 @@ class BuildMemoryConfig(StoreConfig):
         if self.llm_batch_size < 1:
             raise ValueError(f"llm_batch_size must be ≥ 1; got {self.llm_batch_size}")
         for key in ("reasoning_in_plume", "reasoning_out_of_plume"):
-            _check_template(key, getattr(self, key), _reasoning_fields())
-        _check_template("llm_prompt", self.llm_prompt,
+            check_template(key, getattr(self, key), _reasoning_fields())
+        check_template("llm_prompt", self.llm_prompt,
                         {"scenario": "s", "action": 0, "action_text": "t"})
-
-
-def _check_template(key: str, template: str, fields: dict[str, Any]) -> None:
-    try:
-        template.format_map(fields)
-    except (KeyError, IndexError, ValueError, AttributeError) as exc:
-        raise ValueError(f"{key} is not a valid format string with the fields "
-                         f"{sorted(fields)}: {exc!r}") from None
 
 
 # ---------------------------------------------------------------------------- observing
