@@ -185,8 +185,7 @@ class FramePlume(PlumeSource):
         """(``neighborhood(xy, step)`` (B, 3, 3), its mean over the 9 cells (B,)); the mean is
         ``neighborhood(xy, step).mean(axis=(1, 2))`` bit for bit, read from a per-cell table."""
         if type(self).neighborhood is not FramePlume.neighborhood:  # not what the table holds
-            nb = self.neighborhood(xy, step)
-            return nb, nb.mean(axis=(1, 2))
+            return super().neighborhood_with_mean(xy, step)
         self._ensure()
         frame, flat = step % len(self._conc_table), self._cells(xy)
         return (self._neighborhood(frame, flat),
@@ -202,8 +201,7 @@ class FramePlume(PlumeSource):
         """(``wind(xy, step)`` (B, 2), its speed (B,)); the speed is bit for bit
         ``np.hypot(u, v)``, read from a per-cell table."""
         if type(self).wind is not FramePlume.wind:  # not what the table holds
-            uv = self.wind(xy, step)
-            return uv, np.hypot(uv[:, 0], uv[:, 1])
+            return super().wind_with_speed(xy, step)
         self._ensure()
         frame, center, flat = step % len(self._wind_table), self._index.center, self._cells(xy)
         return (self._wind_table[frame, center:].take(flat, axis=0),

@@ -120,6 +120,18 @@ class PlumeSource(Component):
     def wind(self, xy: np.ndarray, step: int) -> np.ndarray:
         """Wind velocity (B, 2) = (u, v) in m/s at xy (B, 2); defined outside the plume too."""
 
+    def neighborhood_with_mean(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`neighborhood` (B, 3, 3), its mean over the 9 cells (B,)). Sources that can
+        tabulate the mean per cell (grid sources) override this for speed."""
+        nb = self.neighborhood(xy, step)
+        return nb, nb.mean(axis=(1, 2))
+
+    def wind_with_speed(self, xy: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`wind` (B, 2), the wind speed (B,) = hypot(u, v)); overridable like
+        :meth:`neighborhood_with_mean`."""
+        uv = self.wind(xy, step)
+        return uv, np.hypot(uv[:, 0], uv[:, 1])
+
     def concentration_map(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x (nx,), y (ny,), c (ny, nx)) for plots: the time-averaged field when ``step`` < 0."""
         a = self.area

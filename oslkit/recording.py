@@ -119,11 +119,6 @@ def write_summary(summary: Summary, run_dir: Path) -> tuple[Path, Path]:
     return csv_path, md_path
 
 
-def read_trials(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
-
-
 try:  # Hydra's callback base; oslkit's sweep summary hooks into multirun through it
     from hydra.experimental.callback import Callback
 except ImportError:  # pragma: no cover - Hydra is a hard dependency

@@ -21,7 +21,6 @@ from .config import schema_for
 from .errors import ConfigError
 from .interfaces import (Actuator, Component, Encoder, LLMBackend, Policy, PlumeSource,
                          Retriever, Sensor)
-from .loop import REQUIRED_CHANNELS
 from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observation, Retrieved,
                     RobotState, SearchArea)
 
@@ -158,7 +157,6 @@ def check_policy(policy: Policy, n: int = 6, encoder: Encoder | None = None) -> 
                     f"{name}: actions {a} outside the action set {d.action_set.labels}")
     policy.reset(n)
     sub = make_observation(n)
-    sub = Observation(**{**sub.__dict__, "agent_ids": np.arange(n)})
     half = np.arange(0, n, 2)
     part = Observation(step=1, time_s=1.0, agent_ids=half, position=sub.position[half],
                        heading_rad=sub.heading_rad[half], concentration=sub.concentration[half],
@@ -270,5 +268,3 @@ def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any =
             session.close()
     return checked
 
-
-__all__ += ["REQUIRED_CHANNELS"]

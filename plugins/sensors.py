@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from oslkit import hookimpl
-from oslkit.grid import FramePlume, mean_of_nine
+from oslkit.grid import mean_of_nine
 from oslkit.interfaces import PlumeSource, Sensor
 from oslkit.types import RobotState
 
@@ -39,16 +39,14 @@ class ChemicalSensor(Sensor):
         self.rng = context.rng
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
-        if self.config.noise_std == 0 and isinstance(self.plume, FramePlume):
-            # a grid plume has the neighbourhood means of its cells tabulated
+        if self.config.noise_std == 0:
+            # the plume may have the neighbourhood means tabulated (grid plumes do)
             nb, mean = self.plume.neighborhood_with_mean(state.position, step)
         else:
             nb = self.plume.neighborhood(state.position, step)
-            if self.config.noise_std > 0:
-                nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
+            nb = np.maximum(nb + self.rng.normal(0.0, self.config.noise_std, nb.shape), 0.0)
             # mean_of_nine(…) is nb.mean(axis=(1, 2)), bit for bit (for floats), and faster
-            mean = (mean_of_nine(nb.reshape(len(nb), 9).T) if nb.dtype.kind == "f"
-                    else nb.mean(axis=(1, 2)))
+            mean = mean_of_nine(nb.reshape(len(nb), 9).T)
         norm = np.clip(mean / self.plume.concentration_scale, 0.0, 1.0)
         return {"concentration": nb[:, 1, 1], "neighborhood": nb, "concentration_norm": norm}
 
@@ -85,17 +83,16 @@ class Anemometer(Sensor):
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
         c = self.config
         noisy = c.speed_noise_mps > 0 or c.direction_noise_deg > 0
-        if isinstance(self.plume, FramePlume) and not noisy:
-            # a grid plume has the wind speeds of its cells tabulated
+        if not noisy:
+            # the plume may have the wind speeds tabulated (grid plumes do)
             uv, speed = self.plume.wind_with_speed(state.position, step)
         else:
             uv = self.plume.wind(state.position, step)
-            if noisy:
-                speed = np.maximum(np.hypot(uv[:, 0], uv[:, 1])
-                                   + self.rng.normal(0.0, c.speed_noise_mps, len(uv)), 0.0)
-                angle = np.arctan2(uv[:, 1], uv[:, 0]) + np.deg2rad(
-                    self.rng.normal(0.0, c.direction_noise_deg, len(uv)))
-                uv = np.stack([speed * np.cos(angle), speed * np.sin(angle)], axis=1)
+            speed = np.maximum(np.hypot(uv[:, 0], uv[:, 1])
+                               + self.rng.normal(0.0, c.speed_noise_mps, len(uv)), 0.0)
+            angle = np.arctan2(uv[:, 1], uv[:, 0]) + np.deg2rad(
+                self.rng.normal(0.0, c.direction_noise_deg, len(uv)))
+            uv = np.stack([speed * np.cos(angle), speed * np.sin(angle)], axis=1)
             speed = np.hypot(uv[:, 0], uv[:, 1])
         u, v = uv[:, 0], uv[:, 1]
         if c.min_speed_mps > 0:
