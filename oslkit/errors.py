@@ -2,13 +2,15 @@
 
 Anything derived from :class:`OslkitError` is a user mistake or an environment problem with a
 message that says what was wrong, where, and what is allowed. The command line prints the
-message (no traceback) and exits with status 2; library callers can catch the class.
+message (no traceback) and exits with the error's ``exit_status`` (2 for a mistake in the
+command or config, 3 for a service that failed during the run); library callers can catch the
+class.
 """
 
 from __future__ import annotations
 
 __all__ = ["ConfigError", "DuplicateComponentError", "OslkitError", "PluginError",
-           "UnknownComponentError"]
+           "ServiceError", "UnknownComponentError"]
 
 
 class OslkitError(Exception):
@@ -31,3 +33,11 @@ class DuplicateComponentError(OslkitError):
 
 class PluginError(OslkitError):
     """A plugin failed to load or registered something invalid."""
+
+
+class ServiceError(OslkitError):
+    """A service a component depends on (an LLM server, a memory server, a robot) failed during
+    a run so often that going on would produce results it did not make. The run stops; trials
+    that had finished are kept."""
+
+    exit_status = 3

@@ -140,8 +140,8 @@ def on_episode_end(results: Sequence["TrialResult"]) -> None:
 
 @hookspec
 def on_run_end(run: "RunInfo", results: Sequence["TrialResult"], interrupted: bool) -> None:
-    """Called once at the end of a run, also when it was interrupted (Ctrl-C), with the trials
-    that finished."""
+    """Called once at the end of a run, also when it was interrupted (Ctrl-C, or a component
+    that stopped it with an error), with the trials that finished."""
 
 
 # --------------------------------------------------------------------------- veto

@@ -60,6 +60,9 @@ class PlumeMapConfig:
     source_y: float = 12.0
     #: metres per map unit
     unit_m: float = 0.01
+    #: the setup in words, for texts that describe it (the LLM's system prompt: "… find the
+    #: source of an odor plume in <environment>"); empty: the plume source's own description
+    environment: str = ""
 
     def __post_init__(self) -> None:
         if not (self.x_min < self.x_max and self.y_min < self.y_max):
@@ -127,6 +130,18 @@ class Component(ABC):
 
 class PlumeSource(Component):
     """The odor plume and the wind: concentration and wind velocity at any position and step."""
+
+    #: what the search takes place in, as a noun phrase ("a wind tunnel"): how texts meant for
+    #: people or an LLM describe the setup. Override it in a subclass; a config field
+    #: ``environment`` (see :class:`PlumeMapConfig`) overrides it per run.
+    environment_description: ClassVar[str] = "an air flow"
+
+    @property
+    def environment(self) -> str:
+        """The setup in words: the config's ``environment`` when set, else the class's
+        :attr:`environment_description`."""
+        configured = getattr(getattr(self, "config", None), "environment", "")
+        return str(configured) if configured else self.environment_description
 
     @property
     @abstractmethod

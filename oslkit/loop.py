@@ -201,9 +201,9 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         moved = new_position - old_position
         distance_units[sel] += np.hypot(moved[:, 0], moved[:, 1])
         _record(table[:, step], sel, obs, actions, command, spec.record_steps)
-        if spec.record_steps:
-            for key, value in decision.info.items():
-                _record_info(info_columns, counters, key, value, step, ids, table.shape[1], batch)
+        for key, value in decision.info.items():  # moth: no info, no cost
+            _record_info(info_columns, counters, key, value, step, ids, table.shape[1], batch,
+                         spec.record_steps)
 
         success = _reached(new_position, area, spec.success_radius_units)
         inside = area.contains(new_position)
@@ -278,15 +278,18 @@ def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions:
 
 
 def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray], key: str,
-                 value: Any, step: int, ids: np.ndarray, rows: int, batch: int) -> None:
-    """Numeric per-robot info arrays become step columns; boolean ones are also counted."""
+                 value: Any, step: int, ids: np.ndarray, rows: int, batch: int,
+                 record_steps: bool) -> None:
+    """Boolean per-robot info arrays are counted per trial (``fallback``: the summary's share of
+    fallback decisions, with or without step records); with ``record_steps``, numeric ones
+    also become step columns."""
     if not isinstance(value, np.ndarray) or value.shape != (len(ids),) or value.dtype.kind not in "biuf":
         return  # lists (texts, prompts, replies) are for decision recorders, not step columns
-    arr = value
-    col = columns.setdefault(f"info.{key}", np.full((rows, batch), np.nan))
-    col[step, ids] = arr
-    if arr.dtype.kind == "b":
-        counters.setdefault(key, np.zeros(batch, dtype=np.int64))[ids] += arr
+    if value.dtype.kind == "b":
+        counters.setdefault(key, np.zeros(batch, dtype=np.int64))[ids] += value
+    if record_steps:
+        col = columns.setdefault(f"info.{key}", np.full((rows, batch), np.nan))
+        col[step, ids] = value
 
 
 def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tuple[str, ...],
@@ -313,6 +316,8 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
     members = [_OUTCOMES[code] for code in outcomes.tolist()]
     counts = {k: v[ended_ids].tolist() for k, v in counters.items()}
     time_s = n * spec.dt_s
+    # every robot of a batch decides at steps 0, P, 2P, … (P the decision period) while active
+    decisions = -(-n // spec.decision_period_steps)
     results = []
     for e, b in enumerate(ended_ids.tolist()):
         columns = dict(zip(names, block[e])) if block is not None else {}
@@ -322,5 +327,5 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
             trial=trials[e], outcome=members[e], steps=n, time_s=time_s,
             distance_m=distance_m[e], straight_line_m=straight_m[e], start=starts[e],
             final=finals[e], trajectory=paths[e], columns=columns,
-            counters={k: c[e] for k, c in counts.items()}))
+            counters={k: c[e] for k, c in counts.items()}, decisions=decisions))
     return results

@@ -1,19 +1,24 @@
 """Aggregate metrics of a set of trials: success rate with a Wilson interval, averaged travel
-distance and search time (over all trials, as the paper averages them), path efficiency."""
+distance and search time (over all trials, as the paper averages them), path efficiency (over
+the trials that found the source), and for policies that can fall back (an LLM whose reply
+could not be read or whose backend failed) the share of fallback decisions."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
-from typing import Iterable, Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from .records import TrialResult
 from .types import Outcome
 
-__all__ = ["Summary", "markdown_table", "summarize", "summary_cells", "summary_markdown",
-           "wilson_interval"]
+__all__ = ["FALLBACK", "Summary", "markdown_table", "summarize", "summary_cells", "summary_markdown",
+           "summary_rows", "wilson_interval"]
+
+#: the per-trial counter (TrialResult.counters) of decisions a policy made by its fallback rule
+FALLBACK = "fallback"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -45,13 +50,43 @@ class Summary:
     distance_m_sd: float
     time_s_mean: float
     time_s_sd: float
-    #: over successful trials only (a failed search has no meaningful efficiency)
+    #: over successful trials only (a failed search has no meaningful efficiency); NaN if none
     path_efficiency_mean: float
     timeouts: int
     out_of_bounds: int
+    #: the policy's decisions over all trials
+    decisions: int = 0
+    #: how many of them were the policy's fallback; None for policies that never fall back
+    fallback_decisions: int | None = None
+
+    @property
+    def fallback_share(self) -> float:
+        """fallback_decisions / decisions (NaN for policies without a fallback)."""
+        if self.fallback_decisions is None or self.decisions <= 0:
+            return float("nan")
+        return self.fallback_decisions / self.decisions
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        """The row of ``summary.csv``: every field, and the fallback share."""
+        return {**asdict(self), "fallback_share": self.fallback_share}
+
+    @classmethod
+    def from_row(cls, row: Mapping[str, Any]) -> "Summary":
+        """A Summary from a ``summary.csv`` row (strings; empty cells are missing values), also
+        one written by an older version without the later fields."""
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            text = row.get(f.name)
+            if text is None:
+                continue
+            if text == "" or text == "nan":
+                values[f.name] = None if f.name == "fallback_decisions" else float("nan")
+            elif f.name == "experiment":
+                values[f.name] = text
+            else:
+                number = float(text)
+                values[f.name] = int(number) if str(f.type).startswith("int") else number
+        return cls(**values)
 
 
 def _mean_sd(values: np.ndarray) -> tuple[float, float]:
@@ -76,22 +111,44 @@ def summarize(results: Sequence[TrialResult], experiment: str = "") -> Summary:
                    time_s_mean=t_mean, time_s_sd=t_sd,
                    path_efficiency_mean=float(np.nanmean(eff)) if len(eff) else float("nan"),
                    timeouts=sum(o == Outcome.TIMEOUT for o in outcomes),
-                   out_of_bounds=sum(o == Outcome.OUT_OF_BOUNDS for o in outcomes))
+                   out_of_bounds=sum(o == Outcome.OUT_OF_BOUNDS for o in outcomes),
+                   decisions=sum(r.decisions for r in results),
+                   fallback_decisions=sum(r.counters[FALLBACK] for r in results)
+                   if any(FALLBACK in r.counters for r in results) else None)
 
 
-def summary_cells(s: Summary) -> dict[str, str]:
-    """The human-readable cells of one summary row."""
-    return {
+def _cell(value: float, fmt: str) -> str:
+    return "—" if math.isnan(value) else format(value, fmt)
+
+
+def summary_cells(s: Summary, *, fallback: bool | None = None) -> dict[str, str]:
+    """The human-readable cells of one summary row. ``fallback``: include the share of fallback
+    decisions (default: when the policy reports fallbacks)."""
+    cells = {
         "experiment": s.experiment,
         "trials": str(s.trials),
-        "success rate [95% CI]": f"{s.successes}/{s.trials} = {s.success_rate:.2f} "
-                                 f"[{s.success_ci_low:.2f}, {s.success_ci_high:.2f}]",
-        "travel distance (m)": f"{s.distance_m_mean:.2f} ± {s.distance_m_sd:.2f}",
-        "search time (s)": f"{s.time_s_mean:.1f} ± {s.time_s_sd:.1f}",
-        "path efficiency": f"{s.path_efficiency_mean:.2f}",
+        "success rate [95% CI]": f"{s.successes}/{s.trials} = {_cell(s.success_rate, '.2f')} "
+                                 f"[{_cell(s.success_ci_low, '.2f')}, "
+                                 f"{_cell(s.success_ci_high, '.2f')}]",
+        "travel distance (m)": f"{_cell(s.distance_m_mean, '.2f')} ± {_cell(s.distance_m_sd, '.2f')}",
+        "search time (s)": f"{_cell(s.time_s_mean, '.1f')} ± {_cell(s.time_s_sd, '.1f')}",
+        "path efficiency": _cell(s.path_efficiency_mean, ".2f"),
         "timeout": str(s.timeouts),
         "out of bounds": str(s.out_of_bounds),
     }
+    if fallback or (fallback is None and s.fallback_decisions is not None):
+        cells["fallback decisions"] = (
+            "—" if s.fallback_decisions is None else
+            f"{s.fallback_decisions}/{s.decisions} = {_cell(s.fallback_share, '.0%')}")
+    return cells
+
+
+def summary_rows(rows: Iterable[Summary]) -> list[dict[str, str]]:
+    """The cells of several summaries with one set of columns: the fallback column is shown
+    when any row's policy reports fallbacks."""
+    rows = list(rows)
+    fallback = any(s.fallback_decisions is not None for s in rows)
+    return [summary_cells(s, fallback=fallback) for s in rows]
 
 
 def markdown_table(rows: Sequence[dict[str, str]]) -> str:
@@ -105,5 +162,6 @@ def markdown_table(rows: Sequence[dict[str, str]]) -> str:
 
 
 def summary_markdown(rows: Iterable[Summary]) -> str:
-    """SR [95 % CI], averaged TD (m) and ST (s) ± sd, path efficiency, outcome counts."""
-    return markdown_table([summary_cells(s) for s in rows])
+    """SR [95 % CI], averaged TD (m) and ST (s) ± sd, path efficiency, outcome counts, and the
+    share of fallback decisions for policies that report them."""
+    return markdown_table(summary_rows(rows))

@@ -11,6 +11,7 @@ import csv
 import json
 import io
 import logging
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from .hookspecs import hookimpl
-from .metrics import Summary, markdown_table, summarize, summary_cells, summary_markdown
+from .metrics import Summary, markdown_table, summary_markdown, summary_rows
 from .records import RunInfo, TrialResult
 
 __all__ = ["DecisionRecorder", "SweepSummary", "TrialRecorder", "atomic_write_text", "read_decisions",
@@ -28,7 +29,8 @@ __all__ = ["DecisionRecorder", "SweepSummary", "TrialRecorder", "atomic_write_te
 
 log = logging.getLogger(__name__)
 
-TRIAL_COLUMNS = ("trial", "outcome", "success", "steps", "time_s", "distance_m",
+#: ``path_efficiency`` is empty for trials that did not find the source (it means nothing there)
+TRIAL_COLUMNS = ("trial", "outcome", "success", "steps", "decisions", "time_s", "distance_m",
                  "straight_line_m", "path_efficiency", "start_x", "start_y", "final_x", "final_y")
 
 
@@ -76,9 +78,11 @@ class TrialRecorder:
             csv.writer(self._trials_fh).writerow([*TRIAL_COLUMNS, *self._counter_names])
         writer = csv.writer(self._trials_fh)
         for r in results:
-            writer.writerow([r.trial, r.outcome.value, int(r.success), r.steps, f"{r.time_s:g}",
-                             f"{r.distance_m:.6g}", f"{r.straight_line_m:.6g}",
-                             f"{r.path_efficiency:.6g}", f"{r.start[0]:.6g}", f"{r.start[1]:.6g}",
+            efficiency = r.path_efficiency
+            writer.writerow([r.trial, r.outcome.value, int(r.success), r.steps, r.decisions,
+                             f"{r.time_s:g}", f"{r.distance_m:.6g}", f"{r.straight_line_m:.6g}",
+                             "" if efficiency is None else f"{efficiency:.6g}",
+                             f"{r.start[0]:.6g}", f"{r.start[1]:.6g}",
                              f"{r.final[0]:.6g}", f"{r.final[1]:.6g}",
                              *[r.counters.get(c, 0) for c in self._counter_names]])
         self._trials_fh.flush()
@@ -107,8 +111,10 @@ class TrialRecorder:
 
 
 def write_summary(summary: Summary, run_dir: Path) -> tuple[Path, Path]:
-    """``summary.csv`` (machine-readable) and ``summary.md`` (the printed table)."""
-    row = summary.as_dict()
+    """``summary.csv`` (machine-readable; a missing value, such as the path efficiency of a run
+    without a success, is an empty cell) and ``summary.md`` (the printed table)."""
+    row = {k: "" if v is None or (isinstance(v, float) and math.isnan(v)) else v
+           for k, v in summary.as_dict().items()}
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(row))
     writer.writeheader()
@@ -133,7 +139,8 @@ class SweepSummary(Callback):
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
         rows: list[dict[str, Any]] = []
-        cells: list[dict[str, str]] = []
+        jobs: list[dict[str, str]] = []
+        summaries: list[Summary] = []
         for job_dir in sorted((p for p in sweep_dir.iterdir() if p.is_dir()),
                               key=lambda p: (len(p.name), p.name)):
             summary_csv = job_dir / "summary.csv"
@@ -145,8 +152,8 @@ class SweepSummary(Callback):
             with open(summary_csv, newline="", encoding="utf-8") as fh:
                 for row in csv.DictReader(fh):
                     rows.append({"job": job_dir.name, "overrides": label, **row})
-                    summary = Summary(**{k: _num(v) for k, v in row.items()})
-                    cells.append({"job": job_dir.name, "overrides": label, **summary_cells(summary)})
+                    jobs.append({"job": job_dir.name, "overrides": label})
+                    summaries.append(Summary.from_row(row))
         if not rows:
             log.warning("sweep %s: no job wrote a summary", sweep_dir)
             return
@@ -155,18 +162,10 @@ class SweepSummary(Callback):
         writer.writeheader()
         writer.writerows(rows)
         atomic_write_text(sweep_dir / "sweep_summary.csv", buf.getvalue())
-        table = markdown_table(cells)
+        table = markdown_table([{**job, **cells}
+                                for job, cells in zip(jobs, summary_rows(summaries))])
         atomic_write_text(sweep_dir / "sweep_summary.md", table + "\n")
         log.info("sweep summary of %d jobs: %s\n%s", len(rows), sweep_dir / "sweep_summary.md", table)
-
-
-def _num(value: str) -> Any:
-    for cast in (int, float):
-        try:
-            return cast(value)
-        except ValueError:
-            pass
-    return value
 
 
 class DecisionRecorder:

@@ -27,6 +27,8 @@ class TrialResult:
         columns: per-step records (each (steps + 1,)): the row of step k holds what was sensed
             and decided at step k; the last row holds the final position only.
         counters: per-trial event counts (e.g. decoder fallbacks of an LLM policy).
+        decisions: how many times the policy decided for this robot (``steps`` when it decides
+            every step; fewer with ``episode.decision_period_steps`` > 1).
 
     Treat it as read-only: observers receive the same object.
     """
@@ -42,15 +44,20 @@ class TrialResult:
     trajectory: np.ndarray
     columns: Mapping[str, np.ndarray] = field(default_factory=dict)
     counters: Mapping[str, int] = field(default_factory=dict)
+    decisions: int = 0
 
     @property
     def success(self) -> bool:
         return self.outcome == Outcome.SUCCESS
 
     @property
-    def path_efficiency(self) -> float:
-        """Straight-line start-to-source distance over distance travelled (1 = a straight line)."""
-        return self.straight_line_m / self.distance_m if self.distance_m > 0 else float("nan")
+    def path_efficiency(self) -> float | None:
+        """Straight-line start-to-source distance over distance travelled (1 = a straight line),
+        for a trial that found the source; None for one that did not, where the ratio means
+        nothing (a robot that left the map after 0.3 m would score 4.7)."""
+        if not self.success or self.distance_m <= 0:
+            return None
+        return self.straight_line_m / self.distance_m
 
 
 @dataclass(frozen=True)

@@ -147,8 +147,9 @@ class Session:
     def run_trials(self, trial_ids: Sequence[int] | None = None) -> list[TrialResult]:
         """Run the configured trials in batches; observers see every stage.
 
-        A KeyboardInterrupt stops the run after ``on_run_end(interrupted=True)``: the trials that
-        finished are in ``self.results`` (and on disk, if a recorder is registered).
+        A KeyboardInterrupt, or an error raised by a component, stops the run after
+        ``on_run_end(interrupted=True)``: the trials that finished are in ``self.results`` (and
+        on disk, if a recorder is registered).
         """
         pipeline, spec = self.pipeline, self.episode_spec()
         start, heading = self.start_poses()
@@ -165,7 +166,7 @@ class Session:
             for lo in range(0, len(ids), size):
                 chunk = ids[lo: lo + size]
                 run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
-        except KeyboardInterrupt:
+        except BaseException:  # Ctrl-C, or a component that gave up (a failed service)
             interrupted = True
             raise
         finally:

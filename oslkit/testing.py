@@ -61,12 +61,15 @@ def make_observation(n: int = 4, *, area: SearchArea | None = None, seed: int = 
 
 # ---------------------------------------------------------------------------- per kind
 def check_plume_source(plume: PlumeSource, n: int = 16) -> None:
-    """Shapes, finiteness, determinism per step, batch size 1, and a sane area."""
+    """Shapes, finiteness, determinism per step, batch size 1, a sane area, and the setup in
+    words."""
     a = plume.area
     name = type(plume).__name__
     _ensure(a.x_min < a.x_max and a.y_min < a.y_max, f"{name}.area is empty: {a}")
     _ensure(a.contains(a.source[None])[0], f"{name}: the source {a.source} lies outside its area")
     _ensure(a.unit_m > 0, f"{name}.area.unit_m must be > 0")
+    _ensure(isinstance(plume.environment, str) and plume.environment.strip() != "",
+            f"{name}.environment must describe the setup in words (e.g. 'a wind tunnel')")
     xy = random_positions(a, n)
     for step in (0, 1, 7):
         c = plume.concentration(xy, step)

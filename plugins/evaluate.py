@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from omegaconf import OmegaConf
 
 from oslkit import hookimpl
+from oslkit.errors import OslkitError
 from oslkit.metrics import summarize, summary_markdown
 from oslkit.plotting import plot_trajectories
 from oslkit.progress import ProgressBar
@@ -55,18 +56,19 @@ class EvaluateTask(Task):
         try:
             results = session.run_trials()
         except KeyboardInterrupt:
-            done = len(session.results)
-            where = f" in {run_dir}" if run_dir else ""
-            log.warning("interrupted: %d of %d trials had finished and are kept%s (trials.csv, "
-                        "steps.csv)", done, run.episode.trials, where)
-            if done and run_dir is not None:
-                write_summary(summarize(session.results, run.experiment), run_dir)
+            self._keep_finished(session, "interrupted")
             return 130
+        except OslkitError:
+            # a service failed mid-run (ServiceError): the message is the app's to print; the
+            # trials that finished are on disk and summarised
+            self._keep_finished(session, "stopped")
+            raise
         finally:
             for obs in observers:
                 session.pm.unregister(obs)
         summary = summarize(results, run.experiment)
         log.info("results\n%s", summary_markdown([summary]))
+        _warn_if_mostly_fallback(summary)
         if run_dir is not None:
             write_summary(summary, run_dir)
             if run.output.plot:
@@ -76,6 +78,30 @@ class EvaluateTask(Task):
                                   max_trials=run.output.max_plotted_trials)
             log.info("outputs in %s", run_dir)
         return 0
+
+    @staticmethod
+    def _keep_finished(session, why: str) -> None:
+        """Say what an unfinished run kept, and summarise it."""
+        run, run_dir = session.run, session.run_dir
+        done = len(getattr(session, "results", []))
+        where = f" in {run_dir}" if run_dir else ""
+        log.warning("%s: %d of %d trials had finished and are kept%s (trials.csv, steps.csv)",
+                    why, done, run.episode.trials, where)
+        if done and run_dir is not None:
+            write_summary(summarize(session.results, run.experiment), run_dir)
+
+
+#: above this share of fallback decisions a results row is said to be the fallback's
+FALLBACK_WARNING_SHARE = 0.2
+
+
+def _warn_if_mostly_fallback(summary) -> None:
+    share = summary.fallback_share
+    if share == share and share > FALLBACK_WARNING_SHARE:  # NaN: the policy has no fallback
+        log.warning("%d of %d decisions (%.0f %%) were the policy's fallback action, not its own: "
+                    "this row says more about the fallback than about the policy (see the "
+                    "fallback and llm_error columns of trials.csv / decisions.jsonl)",
+                    summary.fallback_decisions, summary.decisions, 100 * share)
 
 
 @hookimpl

@@ -163,7 +163,8 @@ def generate_frames(p: WindTunnelConfig) -> tuple[VectorFrames, VectorFrames]:
 
 def cache_key(p: WindTunnelConfig) -> str:
     """Hash of every parameter that changes the frames (not ``flip``: it is applied on load)."""
-    params = {k: v for k, v in dataclasses.asdict(p).items() if k not in ("flip", "cache")}
+    params = {k: v for k, v in dataclasses.asdict(p).items()
+              if k not in ("flip", "cache", "environment")}
     blob = json.dumps({"v": MODEL_VERSION, **params}, sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -197,6 +198,8 @@ def load_or_generate(p: WindTunnelConfig, cache_dir: Path | None) -> tuple[Vecto
 class WindTunnelPlumeSource(FramePlume):
     """The paper's environment: a simulated PIV experiment, x 0…200, y −110…110 cm, source at
     (2, 12), mean flow along +x; ``flip=true`` mirrors it across the x-axis."""
+
+    environment_description = "a wind tunnel"  # the paper's wording (its prompts)
 
     Config = WindTunnelConfig
 

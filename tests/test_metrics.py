@@ -66,3 +66,48 @@ def test_summarize_single_and_empty():
     assert one.success_ci_low == 0.0 and one.success_ci_high == pytest.approx(0.7935, abs=1e-3)
     empty = summarize([])
     assert empty.trials == 0 and math.isnan(empty.success_rate)
+
+
+def test_path_efficiency_only_for_trials_that_found_the_source():
+    found = trial(0, Outcome.SUCCESS, 2.0, 20.0, 1.5)
+    assert found.path_efficiency == pytest.approx(0.75)
+    # a robot that left the map after 0.32 m from 1.5 m away would "score" 4.7
+    for outcome in (Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT):
+        assert trial(1, outcome, 0.32, 5.0, 1.5).path_efficiency is None
+
+
+def test_summary_without_a_success_shows_no_efficiency_and_round_trips_through_csv(tmp_path):
+    import csv
+
+    from oslkit.metrics import Summary
+    from oslkit.recording import write_summary
+
+    s = summarize([trial(0, Outcome.OUT_OF_BOUNDS, 0.32, 5.0, 1.5)], "lost")
+    assert math.isnan(s.path_efficiency_mean)
+    assert "| — |" in summary_markdown([s])  # not "nan"
+    csv_path, _ = write_summary(s, tmp_path)
+    row = next(csv.DictReader(open(csv_path, encoding="utf-8")))
+    assert row["path_efficiency_mean"] == "" and row["fallback_decisions"] == ""
+    back = Summary.from_row(row)
+    assert back.trials == 1 and back.fallback_decisions is None and math.isnan(back.path_efficiency_mean)
+
+
+def _llm_trial(i: int, decisions: int, fallbacks: int):
+    r = trial(i, Outcome.TIMEOUT, 1.0, 10.0, 1.0)
+    r.decisions, r.counters = decisions, {"fallback": fallbacks}
+    return r
+
+
+def test_share_of_fallback_decisions_in_the_summary_and_its_table():
+    s = summarize([_llm_trial(0, 6, 6), _llm_trial(1, 4, 3)], "flipped_3shot")
+    assert (s.decisions, s.fallback_decisions) == (10, 9)
+    assert s.fallback_share == pytest.approx(0.9)
+    assert s.as_dict()["fallback_share"] == pytest.approx(0.9)
+    table = summary_markdown([s])
+    assert "fallback decisions" in table and "9/10 = 90%" in table
+    # a policy without a fallback (moth) has no such column, unless a row beside it has one
+    moth = summarize([trial(0, Outcome.SUCCESS, 1.0, 10.0, 1.0)], "moth")
+    assert moth.fallback_decisions is None and math.isnan(moth.fallback_share)
+    assert "fallback" not in summary_markdown([moth])
+    both = summary_markdown([moth, s])
+    assert "| moth |" in both and both.splitlines()[2].rstrip().endswith("| — |")

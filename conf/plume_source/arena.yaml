@@ -13,6 +13,8 @@ y_max: 165.0
 source_x: 60.0
 source_y: 0.0
 unit_m: 0.01
+# the setup in words, for the LLM's system prompt ("… the source of an odor plume in …")
+environment: an indoor arena, 8.2 m by 3.3 m, with a fan blowing air from behind the odor source
 # a household fan a metre or two upwind gives ~0.5–1 m/s over the floor; 0.6 m/s chosen
 wind_speed_mps: 0.6
 wind_direction_deg: 0.0

@@ -45,6 +45,8 @@ class FilamentPlumeSource(PlumeSource):
     the concentration anywhere is the sum of their Gaussian contributions. Deterministic for
     ``seed``: any step reads the same field whatever was asked before."""
 
+    environment_description = "an open area with a meandering wind"
+
     Config = FilamentConfig
 
     def __init__(self, config: FilamentConfig, context) -> None:

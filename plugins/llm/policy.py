@@ -3,7 +3,10 @@
 Per step and robot: the scenario description (encoder) and the k most similar experiences
 (retriever) become a chat prompt (:mod:`.prompts`); the configured LLM backend answers the whole
 batch concurrently; :func:`.decoder.decode_action` reads the action. An unreadable reply is
-re-asked up to ``max_reasks`` times, then the robot takes ``fallback_action``. Every fallback
+re-asked up to ``max_reasks`` times, then the robot takes ``fallback_action``; so does a robot
+whose call failed (after the backend's own retries), and ``max_consecutive_errors`` failed calls
+in a row stop the run (:class:`oslkit.errors.ServiceError`) rather than let the fallback make
+its results. Every fallback
 is counted per trial (``fallback`` in trials.csv) and logged with the raw reply; only action ids
 0 and 1 can leave this policy. Everything the decision was made from goes into
 ``Decision.info``, which the decision recorder writes to ``decisions.jsonl``.
@@ -17,11 +20,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from oslkit.errors import ServiceError
 from oslkit.interfaces import LLMBackend, Policy
 from oslkit.types import WIND_RELATIVE, ChatRequest, Completion, Decision, Encoded, Observation, Retrieved
 
 from .decoder import decode_action
-from .prompts import PromptConfig, build_messages
+from .prompts import PAPER_ENVIRONMENT, PromptConfig, build_messages
 
 log = logging.getLogger(__name__)
 
@@ -40,10 +44,17 @@ class LLMPolicyConfig:
     reask: str = REASK
     #: the action of a robot whose replies could not be read (1 = cast, the safe exploratory move)
     fallback_action: int = 1
+    #: stop the run when this many LLM calls in a row have failed (the backend unreachable,
+    #: timing out, refusing the key … after its own retries; unreadable replies do not count),
+    #: rather than report results the fallback action made. 0: never stop.
+    max_consecutive_errors: int = 5
 
     def __post_init__(self) -> None:
         if self.fallback_action not in ALLOWED:
             raise ValueError(f"fallback_action must be 0 (surge) or 1 (cast); got {self.fallback_action}")
+        if self.max_consecutive_errors < 0:
+            raise ValueError(f"max_consecutive_errors must be ≥ 0 (0: never stop); got "
+                             f"{self.max_consecutive_errors}")
         if self.max_reasks < 0:
             raise ValueError(f"max_reasks must be ≥ 0; got {self.max_reasks}")
         if self.max_tokens < 1:
@@ -72,9 +83,31 @@ class LLMPolicy(Policy):
     def __init__(self, config: LLMPolicyConfig, context) -> None:
         super().__init__(config, context)
         self.backend: LLMBackend = context.component("llm_backend")
+        # the setup the prompt describes: the plume source's words (the arena is no wind tunnel)
+        plume = (getattr(context, "components", None) or {}).get("plume_source")
+        self.environment: str = getattr(plume, "environment", None) or PAPER_ENVIRONMENT
+        #: LLM calls that failed in a row, across steps and episodes of the run
+        self.consecutive_errors = 0
 
     def _ask(self, requests: Sequence[ChatRequest]) -> list[Completion]:
-        return self.backend.complete(list(requests))
+        answers = self.backend.complete(list(requests))
+        self._count_errors(answers)
+        return answers
+
+    def _count_errors(self, answers: Sequence[Completion]) -> None:
+        """Raise ServiceError once ``max_consecutive_errors`` calls in a row have failed."""
+        limit = self.config.max_consecutive_errors
+        for answer in answers:
+            self.consecutive_errors = self.consecutive_errors + 1 if answer.error else 0
+            if limit and self.consecutive_errors >= limit:
+                raise ServiceError(
+                    f"the LLM backend {getattr(self.backend, 'name', '?')!r} failed "
+                    f"{self.consecutive_errors} calls in a row (last: {answer.error}); stopping "
+                    f"the run rather than report decisions the fallback action made. Check that "
+                    f"the model server is running and reachable (llm_backend.api_base, "
+                    f"llm_backend.model, the API key variable); "
+                    f"policy.max_consecutive_errors={limit} sets how many failures stop a run "
+                    f"(0: never)")
 
     def decide(self, obs: Observation, encoded: Encoded, retrieved: Retrieved) -> Decision:
         if encoded.texts is None:
@@ -83,7 +116,7 @@ class LLMPolicy(Policy):
         cfg = self.config
         params = {"temperature": cfg.temperature, "max_tokens": cfg.max_tokens}
         chats = [build_messages(encoded.texts[b], retrieved.experiences[b] if retrieved.experiences else [],
-                                cfg.prompt) for b in range(n)]
+                                cfg.prompt, self.environment) for b in range(n)]
         replies: list[list[str]] = [[] for _ in range(n)]
         methods = ["" for _ in range(n)]
         errors: list[str | None] = [None] * n
@@ -109,6 +142,8 @@ class LLMPolicy(Policy):
                 if result.action is not None:
                     actions[b] = result.action
                     continue
+                if answer.error is not None:
+                    continue  # the backend has retried already; a re-ask would be one more try
                 still.append(b)
                 if attempt < cfg.max_reasks:
                     conversations[b] = conversations[b] + [

@@ -125,6 +125,9 @@ def read_davis_txt(path: Path) -> list[RawFrame]:
         names = ["x", "y", "vx", "vy"] + [f"column{k + 1}" for k in range(4, data.shape[1])]
     cols = {f"c{k}": data[:, k] for k in range(data.shape[1])}
     gx, gy, grid = grid_from_points(path, data[:, 0], data[:, 1], cols)
+    if sorted((len(gy), len(gx))) != sorted((ny, nx)):
+        raise PivFileError(path, f"the header announces a {ny} × {nx} grid but the vectors form "
+                                 f"{len(gy)} × {len(gx)} (distinct y × distinct x)", line=1)
     u, v = grid["c2"], grid["c3"]
     valid_k = next((k for k, n in enumerate(names) if k >= 4 and
                     n.replace("_", "") in ("isvalid", "valid", "enabled")), None)

@@ -13,6 +13,7 @@ from enum import Enum
 from pathlib import Path
 
 from .errors import PivFileError, PivFormatError
+from .text import NUMBER_ROW, detect_decimal
 
 __all__ = ["PivFormat", "SUPPORTED", "detect_format"]
 
@@ -42,8 +43,6 @@ SUPPORTED = {
 }
 
 _HDF5 = b"\x89HDF\r\n\x1a\n"
-_NUMBER_ROW = re.compile(r"^\s*[-+]?(\d|\.\d)[\d.eE+-]*([\s,;]+[-+]?(\d|\.\d|nan|inf)[\w.+-]*){3,}\s*$",
-                         re.I)
 
 
 def supported_list() -> str:
@@ -62,7 +61,7 @@ def detect_format(path: str | Path) -> PivFormat:
         raise PivFileError(path, f"cannot read the file ({exc.strerror or exc})") from None
     if not head:
         raise PivFileError(path, "the file is empty")
-    fmt = _binary(path, head) or _text(head) or _davis_header(head, path.suffix.lower())
+    fmt = _binary(path, head) or _text(path, head) or _davis_header(head, path.suffix.lower())
     if fmt is None:
         kind = "binary" if b"\x00" in head else "text"
         raise PivFormatError(f"{path}: unsupported format (a {kind} file that matches none of "
@@ -105,7 +104,7 @@ def _hdf5_kind(path: Path) -> PivFormat | None:
     return None
 
 
-def _text(head: bytes) -> PivFormat | None:
+def _text(path: Path, head: bytes) -> PivFormat | None:
     if b"\x00" in head:
         return None
     text = head.decode("utf-8", "replace").lstrip("\ufeff")
@@ -119,9 +118,19 @@ def _text(head: bytes) -> PivFormat | None:
     data = [ln for ln in lines if not ln.lstrip().startswith("#")]
     # the last line of the sample may be cut; judge by the complete ones
     sample = data[:-1] if len(data) > 1 else data
-    if sample and all(_NUMBER_ROW.match(ln) for ln in sample[:20]):
+    if sample and _number_rows(path, sample[:20]):
         return PivFormat.openpiv
     return None
+
+
+def _number_rows(path: Path, lines: list[str]) -> bool:
+    """Whether every line is a row of at least four numbers, written with the decimal separator
+    of the lines (with a decimal comma, commas do not separate numbers)."""
+    try:
+        rows = [NUMBER_ROW[detect_decimal(path, "\n".join(lines))]]
+    except PivFileError:  # numbers in both styles: the reader names the line that mixes them
+        rows = list(NUMBER_ROW.values())
+    return all(any(rx.match(ln) for rx in rows) for ln in lines)
 
 
 def _davis_header(head: bytes, suffix: str) -> PivFormat | None:

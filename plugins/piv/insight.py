@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import PivFileError
 from .raw import RawFrame, grid_from_points
-from .text import data_block, parse_table, read_text
+from .text import data_block, detect_decimal, parse_number, parse_table, read_text
 from .units import normalise_length_unit, normalise_velocity_unit
 
 __all__ = ["read_insight", "parse_header"]
@@ -60,7 +60,9 @@ def read_insight(path: Path) -> list[RawFrame]:
     if len(variables) < 4:
         raise PivFileError(path, f"expected at least x, y, u, v in VARIABLES, found {names}",
                            line=1, field="VARIABLES")
-    data = parse_table(path, data_block(text, n_header), n_header + 1, n_columns=len(variables))
+    block = data_block(text, n_header)
+    decimal = detect_decimal(path, block, n_header + 1)  # the aux values are written alike
+    data = parse_table(path, block, n_header + 1, n_columns=len(variables), decimal=decimal)
     if ni and nj and len(data) != ni * nj:
         raise PivFileError(path, f"the header announces ZONE I={ni}, J={nj} = {ni * nj} vectors "
                                  f"but the file holds {len(data)} data rows"
@@ -76,8 +78,8 @@ def read_insight(path: Path) -> list[RawFrame]:
     um_px = aux.get("MicrometersPerPixelX")
     us_dt = aux.get("MicrosecondsPerDeltaT")
     try:
-        pixel_m = float(um_px) * 1e-6 if um_px else None
-        dt = float(us_dt) * 1e-6 if us_dt else None
+        pixel_m = parse_number(um_px, decimal) * 1e-6 if um_px else None
+        dt = parse_number(us_dt, decimal) * 1e-6 if us_dt else None
     except ValueError:
         raise PivFileError(path, f"unreadable DATASETAUXDATA value {um_px!r} / {us_dt!r}",
                            line=1, field="MicrometersPerPixelX/MicrosecondsPerDeltaT") from None

@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import PivFileError
 from .raw import RawFrame, grid_from_points
-from .text import data_block, parse_table, read_text, split_row
+from .text import data_block, is_number, parse_table, read_text, split_row
 
 __all__ = ["read_openpiv"]
 
@@ -33,7 +33,7 @@ def read_openpiv(path: Path) -> list[RawFrame]:
             continue
         if s.startswith("#"):
             tokens = split_row(s.lstrip("#"))
-            if len(tokens) >= 4 and not _numeric(tokens[0]):
+            if len(tokens) >= 4 and not is_number(tokens[0]):
                 names = [t.lower() for t in tokens]
             start = k + 1
             continue
@@ -63,10 +63,3 @@ def read_openpiv(path: Path) -> list[RawFrame]:
     return [RawFrame(path, gx, gy, grid["u"], grid["v"], valid, "px", "px/frame", scalars,
                      attrs={"software": "OpenPIV", "columns": names})]
 
-
-def _numeric(token: str) -> bool:
-    try:
-        float(token)
-        return True
-    except ValueError:
-        return False

@@ -96,6 +96,9 @@ class PivConfig:
     frame_dt_s: float = 0.0
     #: cache the processed frames under the run's cache_dir
     cache: bool = True
+    #: the setup in words for the LLM's prompt ("… find the source of an odor plume in
+    #: <environment>"); empty: "an air flow measured by particle image velocimetry"
+    environment: str = ""
 
     def __post_init__(self) -> None:
         for name in ("pixel_size_mm", "length_scale", "time_step_s", "velocity_scale",
@@ -142,6 +145,8 @@ class _Processed:
 class PivPlumeSource(FramePlume):
     """Measured PIV frames replayed as a plume: concentration |V| (or a scalar field) and the
     measured wind, on the configured map; ``flip=true`` mirrors it across the x-axis."""
+
+    environment_description = "an air flow measured by particle image velocimetry"
 
     Config = PivConfig
 
@@ -208,7 +213,7 @@ class PivPlumeSource(FramePlume):
             st = f.stat()
             stamp.append([str(f.resolve()), st.st_size, st.st_mtime_ns])
         params = {k: (v.value if isinstance(v, Enum) else v)
-                  for k, v in dataclasses.asdict(c).items() if k not in ("flip", "cache", "path")}
+                  for k, v in dataclasses.asdict(c).items() if k not in ("flip", "cache", "path", "environment")}
         blob = json.dumps({"v": CACHE_VERSION, "files": stamp, **params}, sort_keys=True,
                           default=str).encode()
         return Path(self.context.cache_dir) / "piv" / f"{hashlib.sha256(blob).hexdigest()[:16]}.npz"

@@ -25,6 +25,8 @@ class Behaviour:
     status: int = 200
     #: answer with ``status`` only for the first ``fail_times`` requests, then 200 (None: always)
     fail_times: int | None = None
+    #: answer 200 to the first ``succeed_times`` requests, then ``status`` (a server that dies)
+    succeed_times: int | None = None
     #: seconds to wait before answering
     delay_s: float = 0.0
     retry_after: str | None = None
@@ -74,7 +76,8 @@ class StubServer:
             def _answer(self, b: Behaviour, body: dict[str, Any], n: int) -> None:
                 if b.delay_s:
                     time.sleep(b.delay_s)
-                failing = b.status != 200 and (b.fail_times is None or n <= b.fail_times)
+                failing = (b.status != 200 and (b.fail_times is None or n <= b.fail_times)
+                           and (b.succeed_times is None or n > b.succeed_times))
                 if failing:
                     extra = {"Retry-After": b.retry_after} if b.retry_after else {}
                     err = {"error": {"message": f"stub status {b.status}", "type": "stub_error",

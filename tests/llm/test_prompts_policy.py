@@ -184,3 +184,41 @@ def test_decisions_are_recorded_and_shown(run_cli, tmp_path):
                                cache=False)
     assert status == 0, err
     assert "scenario:" in out and "reply 1:" in out and "[system]" in out
+
+
+def _system_prompts(run_cli, tmp_path, *overrides):
+    run_dir = tmp_path / "run"
+    status, out, err = run_cli("policy=llm", "encoder=scenario", "llm_backend=scripted",
+                               "llm_backend.mode=threshold", "episode.trials=1",
+                               "episode.time_limit_s=3", "output.plot=false",
+                               f"hydra.run.dir={run_dir}", *overrides)
+    assert status == 0, out + err
+    rows = [json.loads(line) for line in (run_dir / "decisions.jsonl").read_text().splitlines()]
+    return {r["prompt"][0]["content"] for r in rows}
+
+
+def test_the_paper_wind_tunnel_prompt_keeps_the_paper_wording(run_cli, tmp_path):
+    expected = json.loads((DATA / "expected_prompt_2shot.json").read_text(encoding="utf-8"))
+    assert _system_prompts(run_cli, tmp_path) == {expected[0]["content"]}
+    assert "in a wind tunnel." in expected[0]["content"]
+
+
+def test_an_arena_prompt_describes_the_arena_not_a_wind_tunnel(run_cli, tmp_path):
+    (system,) = _system_prompts(run_cli, tmp_path, "+setup=arena")
+    assert "wind tunnel" not in system.lower()
+    assert "indoor arena" in system and "fan" in system
+
+
+@pytest.mark.parametrize("override,words", [
+    ("plume_source=filament", "an open area with a meandering wind"),
+    ("plume_source.environment='a greenhouse'", "in a greenhouse."),
+    ("policy.prompt.environment='a corridor'", "in a corridor."),  # the prompt's own wins
+])
+def test_the_prompt_setting_comes_from_the_setup_or_an_override(run_cli, tmp_path, override, words):
+    (system,) = _system_prompts(run_cli, tmp_path, override)
+    assert words in system and "wind tunnel" not in system
+
+
+def test_a_system_prompt_with_an_unknown_field_is_refused():
+    with pytest.raises(ValueError, match="prompt.system .*environment"):
+        PromptConfig(system="You search in {place}.")
