@@ -64,8 +64,8 @@ OUT_OF_PLUME = ("The concentration {concentration:.2f} is not above the threshol
                 "{threshold:.2f}, so the robot is outside the plume; moving across the wind "
                 "searches for it. Response to user:#### {action}")
 LLM_SYSTEM = (
-    "You explain the decisions of a mobile robot that searches for an odor source in a wind "
-    "tunnel. At every step it takes one of two actions: 0 = move against the wind direction "
+    "You explain the decisions of a mobile robot that searches for an odor source in "
+    "{environment}. At every step it takes one of two actions: 0 = move against the wind direction "
     "(surge upwind toward the source, used inside the odor plume), 1 = move across the wind "
     "direction (cast sideways to find the plume again). Reason briefly, step by step, from the "
     "numbers in the scenario, and end with the line 'Response to user:#### <action>'.")
@@ -107,7 +107,8 @@ class BuildMemoryConfig(StoreConfig):
     dedup: bool = True
     #: when the collection already holds experiences: error, append or overwrite
     if_exists: IfExists = IfExists.error
-    #: teacher=llm: the prompts (fields: scenario, action, action_text) and requests per batch
+    #: teacher=llm: the prompts (system field: environment, the plume source's description of
+    #: the setup; user fields: scenario, action, action_text) and requests per batch
     llm_system_prompt: str = LLM_SYSTEM
     llm_prompt: str = LLM_PROMPT
     llm_batch_size: int = 16
@@ -123,6 +124,7 @@ class BuildMemoryConfig(StoreConfig):
             raise ValueError(f"llm_batch_size must be ≥ 1; got {self.llm_batch_size}")
         for key in ("reasoning_in_plume", "reasoning_out_of_plume"):
             check_template(key, getattr(self, key), _reasoning_fields())
+        check_template("llm_system_prompt", self.llm_system_prompt, {"environment": ""})
         check_template("llm_prompt", self.llm_prompt,
                         {"scenario": "s", "action": 0, "action_text": "t"})
 
@@ -189,7 +191,8 @@ def moth_label(s: Step, threshold: float, config: BuildMemoryConfig) -> tuple[in
 
 
 def llm_reasonings(backend: Any, steps: Sequence[Step], actions: Sequence[int],
-                   fallbacks: Sequence[str], config: BuildMemoryConfig) -> tuple[list[str], list[str]]:
+                   fallbacks: Sequence[str], config: BuildMemoryConfig,
+                   environment: str = "a wind tunnel") -> tuple[list[str], list[str]]:
     """Reasoning texts written by ``backend`` for (scenario, action) pairs, in batches.
 
     Returns (reasonings, sources): the source is ``"llm"``, or ``"template"`` where the call
@@ -198,11 +201,12 @@ def llm_reasonings(backend: Any, steps: Sequence[Step], actions: Sequence[int],
     from oslkit_plugins.llm.decoder import decode_action
 
     out, sources = [], []
+    system = config.llm_system_prompt.format_map({"environment": environment})
     answer = "Response to user:#### {}"
     for lo in range(0, len(steps), config.llm_batch_size):
         chunk = range(lo, min(len(steps), lo + config.llm_batch_size))
         requests = [ChatRequest(messages=[
-            {"role": "system", "content": config.llm_system_prompt},
+            {"role": "system", "content": system},
             {"role": "user", "content": config.llm_prompt.format_map(
                 {"scenario": steps[i].scenario, "action": actions[i],
                  "action_text": ACTION_TEXT[actions[i]]})}]) for i in chunk]
@@ -345,7 +349,8 @@ class BuildMemoryTask(Task):
         sources = ["template"] * len(kept)
         if config.teacher == Teacher.llm and kept:
             reasonings, sources = llm_reasonings(session.pipeline.llm_backend, kept, actions,
-                                                 reasonings, config)
+                                                 reasonings, config,
+                                                 session.pipeline.plume_source.environment)
         plume = session.pipeline.plume_source.name
         experiences = [
             Experience(scenario=s.scenario, reasoning=r, action=a, metadata={

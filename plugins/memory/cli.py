@@ -1,14 +1,21 @@
-"""``python -m oslkit memory …``: inspect, search, export and import memories of experiences.
+"""``python -m oslkit memory …``: find, inspect, search, export and import memories.
 
-* ``memory info PATH``: collection, number of experiences, vector dimension, embedder;
-* ``memory list PATH [--limit N] [--full]``: the experiences (``--full``: with reasoning);
-* ``memory search PATH "concentration 6.8 at (67, 11)" [-k 3] [--min-score S]``: the nearest
+* ``memory list`` (or ``memory info``) with no memory: the memories in the cache folder
+  (``<cache_dir>/memory``, where experiments build theirs on first use), one row each: name,
+  experiences, embedder, what built it, size on disk, date built;
+* ``memory info MEMORY``: collection, number of experiences, vector dimension, embedder (and, for
+  a folder, what built it, when, and its size);
+* ``memory list MEMORY [--limit N] [--full]``: the experiences (``--full``: with reasoning);
+* ``memory search MEMORY "concentration 6.8 at (67, 11)" [-k 3] [--min-score S]``: the nearest
   experiences by cosine similarity, embedded with the collection's own embedder;
-* ``memory export PATH OUT.jsonl [--no-vectors]``: every experience as JSON Lines;
+* ``memory export MEMORY OUT.jsonl [--no-vectors]``: every experience as JSON Lines;
 * ``memory import IN.jsonl PATH [--embedder NAME] [--if-exists append]``: load an export (or a
   hand-written file) into a collection; ``export`` then ``import`` is lossless.
 
-``PATH`` is a memory folder (Qdrant local mode) or a server URL (``http://host:6333``).
+``MEMORY`` is the name of a memory in the cache folder (``windtunnel_moth``; see ``memory
+list``), a memory folder (Qdrant local mode) or a server URL (``http://host:6333``); an existing
+path wins over a name. The cache folder is the runs' ``cache_dir`` (``$OSLKIT_CACHE_DIR``, else
+``~/.cache/oslkit``); ``--cache-dir DIR`` looks in another.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import sys
 import textwrap
 from typing import Any, Sequence
 
+from . import catalog
 from .embedders import EMBEDDERS, make_embedder
 from .errors import MemoryStoreError
 from .jsonl import export_jsonl, import_records, read_jsonl
@@ -43,9 +51,36 @@ def _config(args: argparse.Namespace, where: str, **extra: Any) -> StoreConfig:
 
 
 def _open(args: argparse.Namespace, where: str) -> MemoryStore:
-    """An existing collection, read-only, with the embedder recorded in it."""
+    """An existing collection (a memory's name, folder or URL), with its own embedder."""
+    where = catalog.resolve(where, catalog.memory_root(args.cache_dir))
     return open_store(_config(args, where), create_if_missing=False, read_only=False,
                       must_exist=True)
+
+
+def _size(n: int | None) -> str:
+    if n is None:
+        return "–"
+    if n < 1000:
+        return f"{n} B"
+    value, unit = n / 1000, "kB"
+    for bigger in ("MB", "GB"):
+        if value < 1000:
+            break
+        value, unit = value / 1000, bigger
+    return f"{value:.1f} {unit}"
+
+
+def _date(when: Any) -> str:
+    return when.strftime("%Y-%m-%d %H:%M") if when is not None else "–"
+
+
+def _table(header: list[str], rows: list[list[str]], right: set[int]) -> str:
+    """Columns padded to their widest cell (``right``: right-aligned); trailing blanks cut."""
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    lines = ["  ".join(cell.rjust(w) if i in right else cell.ljust(w)
+                       for i, (cell, w) in enumerate(zip(row, widths))).rstrip()
+             for row in [header, *rows]]
+    return "\n".join(lines) + "\n"
 
 
 def _short(text: str, width: int) -> str:
@@ -63,10 +98,37 @@ def _print_experience(out: Any, exp: Any, indent: str, full: bool) -> None:
 
 
 # ---------------------------------------------------------------------------- commands
+def cmd_memories(args: argparse.Namespace) -> int:
+    """The memories in the cache folder, one row each."""
+    root = catalog.memory_root(args.cache_dir)
+    out = sys.stdout
+    entries = catalog.scan(root, args.collection or DEFAULT_COLLECTION)
+    if not entries:
+        hint = catalog.BUILD_HINT.format(root=root)
+        out.write(f"no memories in {root}\n{hint[0].upper()}{hint[1:]}; --cache-dir DIR (or "
+                  f"OSLKIT_CACHE_DIR) looks in another cache folder.\n")
+        return 0
+    rows = [[e.name, "–" if e.experiences is None else str(e.experiences), e.embedder or "–",
+             e.built_from or "–", _size(e.size_bytes), _date(e.built), e.note]
+            for e in entries]
+    out.write(f"{len(entries)} memor{'y' if len(entries) == 1 else 'ies'} in {root}:\n")
+    out.write(_table(["name", "experiences", "embedder", "built from", "size", "built", ""],
+                     rows, right={1, 4}))
+    out.write("Use one by name: `python -m oslkit memory info NAME`, `memory list NAME`, "
+              "`memory search NAME \"…\"`, `memory export NAME OUT.jsonl`.\n")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
+    if args.memory is None:
+        return cmd_memories(args)
     with _open(args, args.memory) as store:
         info = store.info()
         others = [c for c in store.collections() if c != store.collection]
+        folder = store.config.folder
+        origin = catalog.origin(folder) if folder is not None else None
+        built_from = None if origin is None else (origin.built_from
+                                                  or catalog.provenance(store.points()))
     opts = info["embedder_options"]
     embedder = (info["embedder"] or "unknown") + (f" {json.dumps(opts, sort_keys=True)}"
                                                   if opts else "")
@@ -80,10 +142,18 @@ def cmd_info(args: argparse.Namespace) -> int:
               f"vector:      {vector}\n")
     if others:
         out.write(f"other collections: {', '.join(others)}\n")
+    if origin is not None:
+        if built_from:
+            out.write(f"built from:  {built_from}\n")
+        log_dir = f" (build log: {origin.log_dir})" if origin.log_dir else ""
+        out.write(f"built:       {_date(origin.built)}{log_dir}\n"
+                  f"size:        {_size(origin.size_bytes)} on disk\n")
     return 0
 
 
 def cmd_list(args: argparse.Namespace) -> int:
+    if args.memory is None:
+        return cmd_memories(args)
     out = sys.stdout
     with _open(args, args.memory) as store:
         total = store.count()
@@ -171,28 +241,36 @@ def _parser() -> argparse.ArgumentParser:
                                              f"import: the file's)")
     common.add_argument("--api-key-env", metavar="VAR",
                         help="environment variable holding a Qdrant server's API key")
+    common.add_argument("--cache-dir", metavar="DIR",
+                        help="the cache folder whose memory/ holds the memories that experiments "
+                             "build (default: the runs' cache_dir: $OSLKIT_CACHE_DIR, else "
+                             "~/.cache/oslkit)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    mem = "a memory folder or a Qdrant server URL"
+    mem = ("a memory's name in the cache folder (see `memory list`), a memory folder or a Qdrant "
+           "server URL")
+    listing = " (none: list the memories in the cache folder)"
 
-    p = sub.add_parser("info", parents=[common], help="size, dimension and embedder of a memory")
-    p.add_argument("memory", metavar="PATH", help=mem)
+    p = sub.add_parser("info", parents=[common], help="size, dimension and embedder of a memory "
+                                                      "(none named: the cache's memories)")
+    p.add_argument("memory", metavar="MEMORY", nargs="?", help=mem + listing)
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("list", parents=[common], help="list the experiences")
-    p.add_argument("memory", metavar="PATH", help=mem)
+    p = sub.add_parser("list", parents=[common], help="list the experiences of a memory (none "
+                                                      "named: the cache's memories)")
+    p.add_argument("memory", metavar="MEMORY", nargs="?", help=mem + listing)
     p.add_argument("--limit", type=int, default=20, help="at most this many (0: all; default 20)")
     p.add_argument("--full", action="store_true", help="also print reasoning and metadata")
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("search", parents=[common], help="nearest experiences to a text")
-    p.add_argument("memory", metavar="PATH", help=mem)
+    p.add_argument("memory", metavar="MEMORY", help=mem)
     p.add_argument("query", help="a scenario text, e.g. 'concentration 6.8 at (67, 11)'")
     p.add_argument("-k", type=int, default=3, help="how many (default 3)")
     p.add_argument("--min-score", type=float, default=None, help="minimum cosine similarity")
     p.set_defaults(func=cmd_search)
 
     p = sub.add_parser("export", parents=[common], help="write the experiences as JSON Lines")
-    p.add_argument("memory", metavar="PATH", help=mem)
+    p.add_argument("memory", metavar="MEMORY", help=mem)
     p.add_argument("out", metavar="OUT.jsonl")
     p.add_argument("--no-vectors", action="store_true",
                    help="leave the vectors out (an import then embeds the scenarios again)")
@@ -200,7 +278,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("import", parents=[common], help="load JSON Lines into a collection")
     p.add_argument("file", metavar="IN.jsonl")
-    p.add_argument("memory", metavar="PATH", help=mem + " (created if missing)")
+    p.add_argument("memory", metavar="PATH", help="a memory folder or a Qdrant server URL "
+                                                  "(created if missing)")
     p.add_argument("--embedder", choices=sorted(EMBEDDERS),
                    help="embedder of a new collection (default: the file's, else minilm); "
                         "another embedder than the file's re-embeds the scenarios")

@@ -19,6 +19,7 @@ from oslkit.errors import ConfigError
 from oslkit.interfaces import BuildContext, Retriever
 from oslkit.types import Encoded, Experience, Retrieved
 
+from .catalog import build_files
 from .embedders import make_embedder
 from .jsonl import import_records, read_jsonl
 from .store import MemoryStore, StoreConfig, StoreMode, open_store
@@ -73,13 +74,13 @@ def build_memory_folder(path: Path, config: QdrantConfig, cache_dir: Path) -> No
     if path.exists() and any(path.iterdir()):
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path.parent / f".{path.name}.build.lock", "w") as lock:
+    files = build_files(path)
+    with open(files.lock, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if path.exists() and any(path.iterdir()):
             return  # another run built it while we waited
-        tmp = path.parent / f".{path.name}.building"
+        tmp, log_dir = files.building, files.log_dir
         shutil.rmtree(tmp, ignore_errors=True)
-        log_dir = path.parent / f"{path.name}.build-log"
         argv = [sys.executable, "-m", "oslkit", "+experiment=build_memory", f"task.path={tmp}",
                 f"task.collection={config.collection}", f"task.embedder={config.embedder}",
                 f"cache_dir={cache_dir}", f"hydra.run.dir={log_dir}", "output.progress=false",

@@ -203,3 +203,29 @@ def test_the_build_memory_experiment_composes_the_paper_setup(tmp_path):
     assert cfg.task.name == "build_memory" and cfg.encoder.name == "scenario"
     assert cfg.policy.name == "moth" and cfg.plume_source.flip is False
     assert cfg.task.max_experiences == 2000
+
+
+def test_llm_teacher_prompt_names_the_setup_of_the_plume_source(make_session):
+    from oslkit_plugins.memory.builder import BuildMemoryConfig, Step, llm_reasonings
+
+    class Recorder:
+        def __init__(self):
+            self.systems = []
+
+        def complete(self, requests):
+            self.systems += [r.messages[0]["content"] for r in requests]
+            return [Completion(text="Response to user:#### 1") for _ in requests]
+
+    arena = make_session("+setup=arena").pipeline.plume_source
+    step = Step(trial=0, step=3, scenario="Frame 3: …", x=1.0, y=2.0, concentration=0.0,
+                wind_u=0.6, wind_v=0.0, policy_action=1)
+    systems = {}
+    for where, environment in (("arena", arena.environment), ("tunnel", "a wind tunnel")):
+        backend = Recorder()
+        llm_reasonings(backend, [step], [1], ["template"], BuildMemoryConfig(path="unused"),
+                       environment)
+        systems[where] = backend.systems[0]
+    assert "wind tunnel" not in systems["arena"] and "indoor arena" in systems["arena"]
+    assert "searches for an odor source in a wind tunnel." in systems["tunnel"]
+    with pytest.raises(ValueError, match="llm_system_prompt"):
+        BuildMemoryConfig(path="unused", llm_system_prompt="in {place}")
