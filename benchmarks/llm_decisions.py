@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
 
     from oslkit.interfaces import BuildContext
-    from oslkit_plugins.llm.backends import LocalConfig, LocalLLMBackend
+    from oslkit_plugins.llm.local import LocalConfig, LocalLLMBackend
 
     requests = build_requests(args.batch, args.shots, args.max_tokens)
     print(f"# LLM decisions: SmolLM2-135M-Instruct (Q4_1 GGUF) via llama-cpp-python's server + "

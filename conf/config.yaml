@@ -4,6 +4,8 @@ defaults:
   - oslkit_schema
   - task: evaluate
   - plume_source: windtunnel
+  - world: plume
+  - platform: sim
   - sensor@sensors.chemical: chemical
   - sensor@sensors.anemometer: anemometer
   - encoder: none

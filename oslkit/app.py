@@ -28,6 +28,7 @@ from .config import component_config, store_configs
 from .errors import ConfigError, OslkitError
 from .plugins import PluginManager, make_plugin_manager
 from .registry import Registry
+from .searchpath import SEARCHPATH_KEY, ConfigDir, config_dirs, with_search_path
 
 __all__ = ["compose", "main"]
 
@@ -45,17 +46,20 @@ _HANDS_OFF = {"--help", "-h", "--hydra-help", "--info", "-i", "--shell-completio
 _CONFIG_DIR = {"--config-dir", "-cd"}
 
 
-def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry]:
+def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry, list[ConfigDir]]:
+    """The plugins, their components (also put into Hydra's ConfigStore) and the config
+    search path: oslkit's own folder, then the plugins' (see :mod:`oslkit.searchpath`)."""
     pm = pm if pm is not None else make_plugin_manager()
     registry = Registry.from_plugin_manager(pm)
     store_configs(registry)
-    return pm, registry
+    return pm, registry, config_dirs(pm, CONFIG_MODULE)
 
 
 def compose(overrides: Sequence[str] = (), pm: PluginManager | None = None) -> DictConfig:
-    """Compose a run config from overrides, as the command line would (Python API)."""
-    pm, registry = _load(pm)
-    cfg = _compose(list(overrides))
+    """Compose a run config from overrides, as the command line would (Python API); plugins'
+    config folders are on the search path, so ``+experiment=<a plugin's experiment>`` works."""
+    pm, registry, dirs = _load(pm)
+    cfg = _compose(with_search_path(list(overrides), dirs))
     _validate(cfg, registry, pm)
     return cfg
 
@@ -174,10 +178,14 @@ def _missing_option(text: str) -> str:
 
 
 def _job_hint(point: list[str], overrides: list[str]) -> str:
-    """For a sweep, say which job's overrides failed."""
-    if point == overrides or not any("," in o for o in overrides):
+    """For a sweep, say which job's overrides failed (the search path is not the user's)."""
+    if point == overrides or not any("," in o for o in overrides if not _is_search_path(o)):
         return ""
-    return f" (in the sweep job with: {' '.join(point)})"
+    return f" (in the sweep job with: {' '.join(o for o in point if not _is_search_path(o))})"
+
+
+def _is_search_path(override: str) -> bool:
+    return override.split("=", 1)[0].lstrip("+~") == SEARCHPATH_KEY
 
 
 def _fail(message: str, status: int = 2) -> int:
@@ -211,14 +219,14 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry) -> None:
 def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
     """Validate ``argv`` (overrides and Hydra flags), then run it through Hydra."""
     try:
-        pm, registry = _load(pm)
+        pm, registry, dirs = _load(pm)
     except OslkitError as exc:
         return _fail(str(exc))
     if not any(a.split("=", 1)[0] in _HANDS_OFF for a in argv):
-        overrides = _positional(argv)
         config_dir = _flag_value(argv, _CONFIG_DIR)
-        if config_dir:  # what -cd does for Hydra: one more config search-path entry
-            overrides = [f"hydra.searchpath=[file://{Path(config_dir).resolve()}]", *overrides]
+        # what -cd does for Hydra: one more search-path entry, before the plugins' folders
+        first = [f"file://{Path(config_dir).resolve()}"] if config_dir else []
+        overrides = with_search_path(_positional(argv), dirs, first)
         point = overrides
         try:
             for point in _sweep_points(overrides):
@@ -236,7 +244,7 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         _run_job(cfg, pm, registry)
 
     saved = sys.argv
-    sys.argv = [saved[0] if saved else "oslkit", *argv]
+    sys.argv = [saved[0] if saved else "oslkit", *_hydra_argv(argv, dirs)]
     try:
         _entry()
     except SystemExit as exc:
@@ -244,6 +252,15 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
     finally:
         sys.argv = saved
     return 0
+
+
+def _hydra_argv(argv: list[str], dirs: list[ConfigDir]) -> list[str]:
+    """``argv`` for Hydra's own run: the user's ``hydra.searchpath`` (if any) merged with the
+    plugins' config folders into one override; Hydra adds ``-cd`` itself."""
+    if "--experimental-rerun" in argv:  # a rerun takes its config from the pickle, no overrides
+        return argv
+    given = [a for a in _positional(argv) if _is_search_path(a)]
+    return [a for a in argv if a not in given] + with_search_path(given, dirs)
 
 
 def _flag_value(argv: list[str], names: set[str]) -> str | None:

@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable
+from typing import Callable, TextIO
 
+from .app import CONFIG_MODULE
 from .errors import OslkitError
-from .plugins import make_plugin_manager
+from .plugins import DISABLE_ENV, make_plugin_manager
 from .registry import REGISTRABLE_KINDS, Registry
+from .searchpath import BUILTIN as BUILTIN_CONFIG, ConfigDir, config_dirs
 
 __all__ = ["is_command", "run_command"]
 
 
 def plugins_command(argv: list[str]) -> int:
-    """List every installed plugin, its distribution and version, and what it registers."""
+    """List every installed plugin, its distribution and version, what it registers, and the
+    config folders on the search path with the experiments and options each brings."""
     parser = argparse.ArgumentParser(prog="python -m oslkit plugins",
                                      description="List installed oslkit plugins.")
     parser.add_argument("--kind", choices=sorted(REGISTRABLE_KINDS), help="only this kind")
@@ -30,12 +33,19 @@ def plugins_command(argv: list[str]) -> int:
     for cmd in registry.commands.values():
         if not args.kind:
             by_plugin.setdefault(cmd.plugin, []).append(f"command: {cmd.name}")
+    dirs = config_dirs(pm, CONFIG_MODULE)
+    for folder in dirs:
+        configs = [c for c in folder.configs if not args.kind or c.rsplit("/", 1)[0] == args.kind]
+        if folder.plugin != BUILTIN_CONFIG and configs:
+            by_plugin.setdefault(folder.plugin, []).extend(f"config: {c}" for c in configs)
     out = sys.stdout
     out.write("Installed oslkit plugins (entry-point group 'oslkit'):\n\n")
     rows = []
     for plugin in sorted(by_plugin):
         dist, version = pm.distributions.get(plugin, ("(registered in code)", ""))
         rows.append((plugin, f"{dist} {version}".strip(), ", ".join(by_plugin[plugin])))
+    for plugin, (dist, version) in sorted(pm.disabled.items()):  # OSLKIT_DISABLE_PLUGINS
+        rows.append((plugin, f"{dist} {version}", f"disabled ({DISABLE_ENV})"))
     w1 = max([len(r[0]) for r in rows] + [6])
     w2 = max([len(r[1]) for r in rows] + [12])
     out.write(f"{'plugin':<{w1}}  {'distribution':<{w2}}  registers\n")
@@ -47,7 +57,23 @@ def plugins_command(argv: list[str]) -> int:
         if args.kind and kind != args.kind:
             continue
         out.write(f"  {kind:<13} {', '.join(registry.names(kind)) or '(none)'}\n")
+    if not args.kind:
+        _write_config_folders(out, dirs)
     return 0
+
+
+def _write_config_folders(out: TextIO, dirs: list[ConfigDir]) -> None:
+    """The config search path, in order, and what each plugin's folder provides."""
+    out.write("\nConfig folders, searched in this order (+experiment=NAME, GROUP=NAME):\n")
+    who = {d.entry: "oslkit's own" if d.plugin == BUILTIN_CONFIG else f"plugin {d.plugin}"
+           for d in dirs}
+    w1, w2 = max(map(len, who)), max(map(len, who.values()))
+    for i, folder in enumerate(dirs, 1):
+        out.write(f"  {i}. {folder.entry:<{w1}}  {who[folder.entry]:<{w2}}  {folder.location}\n")
+        if folder.plugin == BUILTIN_CONFIG:
+            continue
+        for group in folder.groups:
+            out.write(f"       {group}: {', '.join(folder.options(group))}\n")
 
 
 BUILTIN: dict[str, tuple[Callable[[list[str]], int], str]] = {

@@ -10,30 +10,19 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from .errors import ConfigError
+from .kinds import KINDS
 from .registry import Registry
 
 __all__ = [
     "EpisodeConfig", "MotionConfig", "OutputConfig", "RunConfig", "SpeedRule", "StartConfig",
     "StartMode", "component_config", "schema_for", "store_configs",
 ]
-
-#: config key (or key prefix) → kind
-SLOT_KINDS: dict[str, str] = {
-    "plume_source": "plume_source",
-    "encoder": "encoder",
-    "retriever": "retriever",
-    "llm_backend": "llm_backend",
-    "policy": "policy",
-    "actuator": "actuator",
-    "task": "task",
-}
-
 
 class StartMode(str, Enum):
     # Lower-case member names: OmegaConf matches enum values by member name, and users type
@@ -75,7 +64,9 @@ class EpisodeConfig:
     #: the policy decides every this many steps (the paper: 1); in between, each robot repeats
     #: its last action, its heading following the current wind (Eq. 4). For policies that are
     #: slow to ask (an LLM on a CPU), or a robot whose decisions take longer than a step.
-    decision_period_steps: int = 1
+    #: null: what the policy and the components it requires suggest
+    #: (``Component.suggested_decision_period_steps``: 5 for the bundled CPU model), else 1.
+    decision_period_steps: Optional[int] = None
     start: StartConfig = field(default_factory=StartConfig)
 
 
@@ -121,8 +112,11 @@ class RunConfig:
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    # component slots: one per kind of the kinds table (oslkit.kinds.KINDS)
     task: Any = MISSING
     plume_source: Any = MISSING
+    world: Any = MISSING
+    platform: Any = MISSING
     sensors: Dict[str, Any] = field(default_factory=dict)
     encoder: Any = MISSING
     retriever: Any = MISSING
@@ -137,8 +131,10 @@ class RunConfig:
         _check(ep.batch_size >= 0, "episode.batch_size", "must be ≥ 0 (0 = one batch)",
                ep.batch_size)
         _check(ep.time_limit_s > 0, "episode.time_limit_s", "must be > 0", ep.time_limit_s)
-        _check(ep.decision_period_steps >= 1, "episode.decision_period_steps",
-               "must be ≥ 1 (1: decide every step)", ep.decision_period_steps)
+        _check(ep.decision_period_steps is None or ep.decision_period_steps >= 1,
+               "episode.decision_period_steps",
+               "must be ≥ 1 (1: decide every step), or null (the components' suggestion)",
+               ep.decision_period_steps)
         _check(ep.success_radius_m > 0, "episode.success_radius_m", "must be > 0",
                ep.success_radius_m)
         st = ep.start
@@ -179,9 +175,9 @@ def store_configs(registry: Registry, cs: ConfigStore | None = None) -> ConfigSt
     """Put the root schema and every registered component's schema into Hydra's ConfigStore."""
     cs = cs or ConfigStore.instance()
     cs.store(name="oslkit_schema", node=RunConfig)
-    for kind in list(SLOT_KINDS.values()) + ["sensor"]:
-        for reg in registry.entries(kind):
-            cs.store(group=kind, name=reg.name, node=schema_for(kind, reg.name, reg.cls),
+    for row in KINDS:
+        for reg in registry.entries(row.name):
+            cs.store(group=row.name, name=reg.name, node=schema_for(row.name, reg.name, reg.cls),
                      provider=reg.plugin)
     return cs
 
@@ -245,11 +241,9 @@ def run_config(cfg: DictConfig) -> RunConfig:
     episode = _build_dataclass(EpisodeConfig, _container(cfg.episode))
     motion = _build_dataclass(MotionConfig, _container(cfg.motion))
     output = _build_dataclass(OutputConfig, _container(cfg.output))
-    return RunConfig(**plain, episode=episode, motion=motion, output=output,
-                     task=cfg.get("task"), plume_source=cfg.get("plume_source"),
-                     sensors=dict(cfg.get("sensors") or {}), encoder=cfg.get("encoder"),
-                     retriever=cfg.get("retriever"), llm_backend=cfg.get("llm_backend"),
-                     policy=cfg.get("policy"), actuator=cfg.get("actuator"))
+    slots = {row.slot: (dict(cfg.get(row.slot) or {}) if row.many else cfg.get(row.slot))
+             for row in KINDS}
+    return RunConfig(**plain, episode=episode, motion=motion, output=output, **slots)
 
 
 def _container(node: Any) -> dict[str, Any]:

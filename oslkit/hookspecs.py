@@ -46,6 +46,18 @@ def register_plume_sources(register: Register) -> None:
 
 
 @hookspec
+def register_worlds(register: Register) -> None:
+    """Register :class:`oslkit.interfaces.World` classes (config group ``world``): what judges
+    an episode (search area, true source, units) and draws its map."""
+
+
+@hookspec
+def register_platforms(register: Register) -> None:
+    """Register :class:`oslkit.interfaces.Platform` classes (config group ``platform``): the
+    connection and the clock of a run (``sim``; a robot platform)."""
+
+
+@hookspec
 def register_sensors(register: Register) -> None:
     """Register :class:`oslkit.interfaces.Sensor` classes (config group ``sensor``, placed in
     a slot of ``sensors``: ``sensor@sensors.chemical=<name>``)."""
@@ -86,6 +98,20 @@ def register_tasks(register: Register) -> None:
 def register_commands(register: Callable[[str, Callable[[list[str]], int], str], None]) -> None:
     """Register command-line subcommands: ``register(name, main, help)``, where ``main(argv)``
     returns an exit status. ``python -m oslkit <name> …`` calls it instead of a Hydra run."""
+
+
+@hookspec
+def register_config_dirs(register: Callable[[Any], None]) -> None:
+    """Register folders of Hydra config files (experiments, option presets) that ship with the
+    plugin's distribution: ``register("pkg://my_dist.conf")`` (a package with an
+    ``__init__.py``, installed as package data; preferred) or ``register(path)`` (an absolute
+    folder). A file ``experiment/fast.yaml`` in it is then ``+experiment=fast``, and
+    ``policy/wide.yaml`` is ``policy=wide``.
+
+    oslkit's own ``oslkit.conf`` is searched first, then the plugins' folders by plugin name.
+    A folder that does not exist, or a config name that oslkit or another plugin already
+    provides, is a startup error naming both.
+    """
 
 
 # --------------------------------------------------------------------------- observers

@@ -1,4 +1,4 @@
-"""The seven component kinds, as abstract base classes.
+"""The component kinds, as abstract base classes (the kinds table: :mod:`oslkit.kinds`).
 
 A component is built once per run from its typed config and a :class:`BuildContext`, then the
 loop (:mod:`oslkit.loop`) calls its methods with batches. Every component class declares
@@ -19,7 +19,7 @@ import asyncio
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, Callable, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -30,7 +30,8 @@ from .types import (
 
 __all__ = [
     "Actuator", "BuildContext", "Component", "Encoder", "KINDS", "LLMBackend", "NoConfig",
-    "Policy", "PlumeMapConfig", "PlumeSource", "Retriever", "Sensor",
+    "Platform", "Policy", "PlumeMapConfig", "PlumeSource", "PlumeSourceWorld", "Retriever", "Sensor",
+    "World",
 ]
 
 
@@ -92,6 +93,8 @@ class BuildContext:
         cache_dir: a folder for reusable artefacts (generated plume frames, …).
         run_dir: the run's output folder, or None outside a run.
         components: the components built before this one, by slot (``"plume_source"`` first).
+        resolve: builds a slot that is not built yet (a session passes its own builder), so a
+            component can ask for what it needs whatever the order it is built in.
     """
 
     slot: str
@@ -100,13 +103,35 @@ class BuildContext:
     cache_dir: Path = Path(".cache/oslkit")
     run_dir: Path | None = None
     components: Mapping[str, "Component"] = field(default_factory=dict)
+    resolve: Callable[[str], "Component"] | None = None
 
     def component(self, slot: str) -> "Component":
-        try:
+        """The component at ``slot`` (``"world"``, ``"platform"``, ``"llm_backend"`` …)."""
+        if slot in self.components:
             return self.components[slot]
-        except KeyError:
-            raise LookupError(f"component {self.slot!r} needs {slot!r}, which is not built yet "
-                              f"(built: {sorted(self.components)})") from None
+        if self.resolve is not None:
+            return self.resolve(slot)
+        if slot == "world" and "plume_source" in self.components:
+            # built on its own (a plugin's unit test): the default world, the plume source's
+            return PlumeSourceWorld(NoConfig(), self)
+        raise LookupError(f"component {self.slot!r} needs {slot!r}, which is not built yet "
+                          f"(built: {sorted(self.components)})")
+
+    @property
+    def world(self) -> "World":
+        """The run's world: search area, true source and units."""
+        return self.component("world")  # type: ignore[return-value]
+
+    @property
+    def platform(self) -> "Platform":
+        """The run's platform: its connection and clock."""
+        return self.component("platform")  # type: ignore[return-value]
+
+    @property
+    def motion(self) -> Any:
+        """The run's :class:`oslkit.motion.MotionModel`: where an action would take a robot
+        in one decision period (for model-based policies)."""
+        return self.component("motion")
 
 
 class Component(ABC):
@@ -117,8 +142,12 @@ class Component(ABC):
     #: The registered name (set on each built instance by the session).
     name: ClassVar[str] = ""
     #: Config slots this component cannot work without (they must not be ``none``), e.g. an
-    #: LLM policy's ``("encoder", "llm_backend")``; checked at startup.
+    #: LLM policy's ``("encoder", "llm_backend")``; checked at startup, and built first.
     requires: ClassVar[tuple[str, ...]] = ()
+    #: How often a policy that needs this component should decide, in loop steps, when
+    #: ``episode.decision_period_steps`` is left at null (the bundled CPU model: 5, because each
+    #: of its answers takes seconds). None: no suggestion (every step).
+    suggested_decision_period_steps: ClassVar[int | None] = None
 
     def __init__(self, config: Any, context: BuildContext) -> None:
         self.config = config
@@ -196,6 +225,84 @@ class PlumeSource(Component):
         return x, y, c.reshape(gy.shape)
 
 
+class World(Component):
+    """What judges an episode and draws a map: the search area, the true source, the units and
+    the setup in words. A simulated run takes its world from the plume source (``world=plume``);
+    a real arena has a world (``world=map``) and no simulated field."""
+
+    @property
+    @abstractmethod
+    def area(self) -> SearchArea:
+        """The search area and the true source position (map units, ``unit_m`` m each)."""
+
+    @property
+    def environment(self) -> str:
+        """The setup in words, for texts meant for people and LLM prompts ("a wind tunnel")."""
+        return "an air flow"
+
+    def background(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(x (nx,), y (ny,), c (ny, nx)) to draw trajectories over, or None for a plain map."""
+        return None
+
+
+class PlumeSourceWorld(World):
+    """The world of the run's plume source (``world=plume``, the default): its area, true
+    source, units, description, and its time-averaged concentration map as the background."""
+
+    requires = ("plume_source",)
+
+    def __init__(self, config: Any, context: BuildContext) -> None:
+        super().__init__(config, context)
+        self.plume: PlumeSource = context.component("plume_source")  # type: ignore[assignment]
+
+    @property
+    def area(self) -> SearchArea:
+        return self.plume.area
+
+    @property
+    def environment(self) -> str:
+        return self.plume.environment
+
+    def background(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        return self.plume.concentration_map(step=-1)
+
+
+class Platform(Component):
+    """Owns the connection and the clock of a run: ``sim`` counts steps; a robot platform (ROS)
+    holds the node and reads the robot's clock. Sensors and actuators reach it through their
+    build context (``context.component("platform")``) and never open their own connection.
+
+    The session connects it before the first episode and disconnects it after the last, on
+    every path (it is a context manager); :meth:`close` disconnects too.
+    """
+
+    #: whether :meth:`wait_for_step` can block (a real clock); the loop skips the call if not
+    paced: ClassVar[bool] = False
+
+    def connect(self) -> None:
+        """Open the connection (a ROS node, serial ports). Called once before the run."""
+
+    def disconnect(self) -> None:
+        """Close what :meth:`connect` opened. Called once after the run, also on errors."""
+
+    @abstractmethod
+    def time_s(self, step: int) -> float:
+        """The time of lockstep step ``step`` since the episode started, in seconds."""
+
+    def wait_for_step(self, step: int) -> None:
+        """Block until step ``step`` may start (real time); the simulation never waits."""
+
+    def close(self) -> None:
+        self.disconnect()
+
+    def __enter__(self) -> "Platform":
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.disconnect()
+
+
 class Sensor(Component):
     """Reads named channels for a batch of robots.
 
@@ -258,6 +365,12 @@ class Policy(Component):
     def reset(self, batch_size: int) -> None:
         """Start a new batch of ``batch_size`` episodes; per-robot state is indexed by agent id."""
 
+    def observe(self, obs: Observation) -> None:
+        """See one step's observation, every step (also between decisions, when
+        ``episode.decision_period_steps`` > 1), before :meth:`decide` on decision steps: a
+        model-based policy updates its belief here. The default ignores it, at no cost (the
+        loop does not call a policy that does not override it)."""
+
     @abstractmethod
     def decide(self, obs: Observation, encoded: Encoded, retrieved: Retrieved) -> Decision:
         """Actions (B,) for the robots in ``obs`` (``obs.agent_ids`` index per-robot state)."""
@@ -281,11 +394,24 @@ class Actuator(Component):
     def state(self) -> RobotState:
         """The current state of the whole batch."""
 
+    def predict(self, state: RobotState, command: Command, steps: int = 1) -> RobotState:
+        """Where robots at ``state`` (n robots) would be after ``steps`` steps of ``command``,
+        without moving anything (a policy's motion model asks this). The default is the
+        kinematic model, a straight line at the commanded heading (Eq. 5); actuators whose
+        robots turn or accelerate override it."""
+        unit_m = self.context.world.area.unit_m
+        step = np.asarray(command.speed_mps, dtype=np.float64) * (self.context.dt_s / unit_m)
+        phi = np.asarray(command.heading_rad, dtype=np.float64)
+        move = steps * np.stack([step * np.cos(phi), step * np.sin(phi)], axis=-1)
+        return RobotState(np.asarray(state.position) + move,
+                          np.broadcast_to(phi, np.shape(state.heading_rad)).copy())
 
-#: kind name → interface. One word per kind: the config group, the ``cfg`` key, the
-#: registration hook suffix (``register_<kind>s``) and the class all share it.
+
+#: kind name → interface (derived from the kinds table, :data:`oslkit.kinds.KINDS`)
 KINDS: dict[str, type[Component]] = {
     "plume_source": PlumeSource,
+    "world": World,
+    "platform": Platform,
     "sensor": Sensor,
     "encoder": Encoder,
     "retriever": Retriever,

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import MotionConfig, SpeedRule
-from .types import Command, Decision, Observation
+from typing import Any
 
-__all__ = ["command_for", "speed_for"]
+from .config import MotionConfig, SpeedRule
+from .types import ActionSet, Command, Decision, Observation, RobotState
+
+__all__ = ["MotionModel", "command_for", "speed_for"]
 
 
 def speed_for(obs: Observation, motion: MotionConfig) -> np.ndarray:
@@ -35,6 +37,35 @@ def command_for(decision: Decision, obs: Observation, motion: MotionConfig) -> C
     """The command of a decision: heading φ from the action set (for the wind-relative actions
     φ = α + 180° to surge, α + 90° to cast, α the direction the wind blows toward) and the
     speed rule. Where the anemometer reports no wind (NaN), the robot keeps its heading."""
-    heading = decision.action_set.headings(decision.actions, obs.wind_direction_rad)
+    action_set = decision.action_set
+    heading = action_set.headings(decision.actions, obs.wind_direction_rad)
     heading = np.where(np.isnan(heading), obs.heading_rad, heading)
-    return Command(heading_rad=heading, speed_mps=speed_for(obs, motion))
+    speed = action_set.scale_speed(decision.actions, speed_for(obs, motion))
+    return Command(heading_rad=heading, speed_mps=speed)
+
+
+class MotionModel:
+    """Where actions would take robots in one decision period, without moving anything.
+
+    A model-based policy gets it from its build context (``context.motion``) and asks it, for
+    the robots in an observation, where each candidate action would land: the run's own motion
+    rule (:func:`command_for`: heading Eq. 4, speed Eqs. 3/7, the action set's speed factors)
+    and the actuator's own kinematics (:meth:`oslkit.interfaces.Actuator.predict`: a straight
+    line for ``kinematic``, turn-rate-limited arcs for ``unicycle``), held for
+    ``period_steps`` steps under the wind and concentration of the observation.
+    """
+
+    def __init__(self, actuator: Any, motion: MotionConfig, period_steps: int = 1) -> None:
+        self.actuator, self.motion, self.period_steps = actuator, motion, int(period_steps)
+
+    def command(self, obs: Observation, actions: np.ndarray, action_set: ActionSet) -> Command:
+        """The command the loop would execute for ``actions``."""
+        return command_for(Decision(np.asarray(actions), action_set), obs, self.motion)
+
+    def predict(self, obs: Observation, actions: np.ndarray, action_set: ActionSet,
+                steps: int | None = None) -> RobotState:
+        """The poses of the robots of ``obs`` after ``steps`` (default: one decision period)
+        steps of ``actions`` (B,)."""
+        command = self.command(obs, actions, action_set)
+        return self.actuator.predict(RobotState(obs.position, obs.heading_rad), command,
+                                     self.period_steps if steps is None else int(steps))

@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .interfaces import PlumeSource  # noqa: E402
+from .interfaces import World  # noqa: E402
 from .records import TrialResult  # noqa: E402
 from .types import Outcome  # noqa: E402
 
@@ -24,17 +24,20 @@ OUTCOME_STYLE = {
 }
 
 
-def plot_trajectories(plume: PlumeSource, results: Sequence[TrialResult], path: Path, *,
+def plot_trajectories(world: World, results: Sequence[TrialResult], path: Path, *,
                       title: str = "", success_radius_units: float | None = None,
                       max_trials: int = 30) -> Path:
-    """Save a PNG: the time-averaged concentration map, the source, and up to ``max_trials``
-    trajectories coloured by outcome (start ○, end ×)."""
-    area = plume.area
-    x, y, conc = plume.concentration_map(step=-1)
+    """Save a PNG: the world's background (the time-averaged concentration map of a simulated
+    plume; none for a real arena), the source, and up to ``max_trials`` trajectories coloured
+    by outcome (start ○, end ×)."""
+    area = world.area
     fig, ax = plt.subplots(figsize=(7.5, 7.5 * (area.y_max - area.y_min) / (area.x_max - area.x_min) + 0.6))
-    im = ax.imshow(conc, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap="Blues",
-                   aspect="equal", interpolation="nearest")
-    fig.colorbar(im, ax=ax, shrink=0.8, label="mean concentration")
+    background = world.background()
+    if background is not None:
+        x, y, conc = background
+        im = ax.imshow(conc, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap="Blues",
+                       aspect="equal", interpolation="nearest")
+        fig.colorbar(im, ax=ax, shrink=0.8, label="mean concentration")
     seen: set[Outcome] = set()
     for r in results[:max_trials]:
         color, label = OUTCOME_STYLE.get(r.outcome, ("gray", r.outcome.value))

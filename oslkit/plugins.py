@@ -2,24 +2,35 @@
 
 Every plugin, first-party or not, is found through the entry-point group ``oslkit``. There is no
 module-global manager: each call builds a fresh one (tests rely on that).
+
+``OSLKIT_DISABLE_PLUGINS=name,…`` (entry-point names, as ``python -m oslkit plugins`` lists
+them) skips installed plugins, like pytest's ``-p no:name``: their modules are not imported and
+pluggy blocks their names.
 """
 
 from __future__ import annotations
 
 import importlib.metadata as md
 import logging
-from typing import Iterable
+import os
+from typing import Iterable, Mapping
 
 import pluggy
 
 from . import hookspecs
 from .errors import PluginError
 
-__all__ = ["ENTRY_POINT_GROUP", "PluginManager", "make_plugin_manager"]
+__all__ = ["DISABLE_ENV", "ENTRY_POINT_GROUP", "PluginManager", "disabled_from_env",
+           "make_plugin_manager"]
 
 log = logging.getLogger(__name__)
 
 ENTRY_POINT_GROUP = "oslkit"
+#: comma-separated entry-point names of installed plugins not to load
+DISABLE_ENV = "OSLKIT_DISABLE_PLUGINS"
+
+#: unknown names already warned about (a run builds more than one manager; warn once)
+_warned: set[str] = set()
 
 
 class PluginManager(pluggy.PluginManager):
@@ -29,6 +40,13 @@ class PluginManager(pluggy.PluginManager):
         super().__init__(hookspecs.PROJECT)
         #: plugin name → (distribution name, version)
         self.distributions: dict[str, tuple[str, str]] = {}
+        #: installed plugins that were not loaded: name → (distribution name, version)
+        self.disabled: dict[str, tuple[str, str]] = {}
+
+
+def disabled_from_env(environ: Mapping[str, str] = os.environ) -> set[str]:
+    """The plugin names listed in ``OSLKIT_DISABLE_PLUGINS`` (commas, blanks ignored)."""
+    return {name.strip() for name in environ.get(DISABLE_ENV, "").split(",") if name.strip()}
 
 
 def make_plugin_manager(*, load_entry_points: bool = True,
@@ -39,7 +57,8 @@ def make_plugin_manager(*, load_entry_points: bool = True,
     Args:
         load_entry_points: load every plugin of the ``oslkit`` entry-point group.
         plugins: extra plugin objects (modules or instances) to register, e.g. in tests.
-        disabled: entry-point names not to load.
+        disabled: entry-point names not to load, besides those of ``OSLKIT_DISABLE_PLUGINS``;
+            a name no installed plugin has is logged as a warning, not an error.
 
     Raises:
         PluginError: a plugin failed to import, two distributions use one plugin name, or a
@@ -47,12 +66,17 @@ def make_plugin_manager(*, load_entry_points: bool = True,
     """
     pm = PluginManager()
     pm.add_hookspecs(hookspecs)
-    skip = set(disabled)
+    from_env = disabled_from_env()
+    skip = set(disabled) | from_env
     if load_entry_points:
-        for ep in sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-            if ep.name in skip:
-                continue
+        installed = sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)
+        for ep in installed:
             dist = (ep.dist.name, ep.dist.version) if ep.dist else ("?", "?")
+            if ep.name in skip:
+                pm.set_blocked(ep.name)
+                pm.disabled[ep.name] = dist
+                log.debug("plugin %s from %s %s is disabled", ep.name, *dist)
+                continue
             if pm.get_plugin(ep.name) is not None:
                 other = pm.distributions.get(ep.name, ("?", "?"))
                 raise PluginError(
@@ -66,6 +90,9 @@ def make_plugin_manager(*, load_entry_points: bool = True,
             pm.register(plugin, name=ep.name)
             pm.distributions[ep.name] = dist
             log.debug("loaded plugin %s from %s %s", ep.name, *dist)
+        names = {ep.name for ep in installed}
+        _warn_unknown(from_env - names, DISABLE_ENV, names)
+        _warn_unknown(set(disabled) - names, "make_plugin_manager(disabled=…)", names)
     for plugin in plugins:
         pm.register(plugin)
     try:
@@ -74,3 +101,13 @@ def make_plugin_manager(*, load_entry_points: bool = True,
         raise PluginError(f"plugin {exc.plugin!r} implements a hook that oslkit does not "
                           f"define: {exc}. Hooks are listed in oslkit.hookspecs.") from exc
     return pm
+
+
+def _warn_unknown(unknown: set[str], where: str, installed: set[str]) -> None:
+    """Log (once per process and name) a name asked to be disabled that no plugin has."""
+    new = sorted(unknown - _warned)
+    if new:
+        _warned.update(new)
+        log.warning("%s names %s, but no installed plugin has that name, so it disables nothing; "
+                    "installed plugins: %s", where, ", ".join(map(repr, new)),
+                    ", ".join(sorted(installed)))

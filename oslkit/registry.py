@@ -16,21 +16,19 @@ from typing import Callable
 import pluggy
 
 from .errors import DuplicateComponentError, PluginError, UnknownComponentError
-from .interfaces import KINDS, Component
-from .tasks import Task
+from .kinds import KINDS, kind as kind_row
 
 __all__ = ["Registration", "Registry", "REGISTRABLE_KINDS", "hook_name"]
 
-#: Kinds a plugin can register: the seven pipeline kinds plus run tasks.
-REGISTRABLE_KINDS: dict[str, type] = {**KINDS, "task": Task}
+#: Kinds a plugin can register, with their interfaces: the rows of the kinds table.
+REGISTRABLE_KINDS: dict[str, type] = {k.name: k.interface for k in KINDS}
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
 def hook_name(kind: str) -> str:
     """The registration hook of a kind: ``policy`` → ``register_policies``."""
-    plural = kind[:-1] + "ies" if kind.endswith("y") else kind + "s"
-    return f"register_{plural}"
+    return kind_row(kind).hook
 
 
 @dataclass(frozen=True)

@@ -14,13 +14,15 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from .config import RunConfig, StartConfig, StartMode, component_config, run_config
 from .errors import ConfigError
 from .hookspecs import hookimpl
 from .interfaces import BuildContext, Component
+from .kinds import Kind, build_order, component_kinds, slots
 from .loop import REQUIRED_CHANNELS, EpisodeSpec, Pipeline, run_batch
+from .motion import MotionModel
 from .plugins import PluginManager, make_plugin_manager
 from .records import RunInfo, TrialResult
 from .registry import Registry
@@ -31,8 +33,6 @@ __all__ = ["Session", "check_start_positions"]
 
 log = logging.getLogger(__name__)
 
-#: build order: later components may use earlier ones through BuildContext.components
-_SLOTS = ("plume_source", "llm_backend", "encoder", "retriever", "policy", "actuator")
 
 
 class Session:
@@ -54,29 +54,57 @@ class Session:
         self.cache_dir = Path(self.run.cache_dir).expanduser()
         self._pipeline: Pipeline | None = None
         self._components: dict[str, Component] = {}
+        self._building: list[str] = []  # the slots being built, innermost last
+        self._motion_model: MotionModel | None = None
         self.validate()
 
     # ------------------------------------------------------------------ building
+    def _slot_kinds(self) -> list[tuple[str, Kind]]:
+        return slots((self.cfg.get("sensors") or {}).keys())
+
+    def _node(self, slot: str) -> Any:
+        return OmegaConf.select(self.cfg, slot) if "." in slot else self.cfg.get(slot)
+
     def validate(self) -> None:
-        """Check every component's config (its own checks included) without building anything."""
-        for slot in _SLOTS:
-            cls, _ = component_config(self.cfg.get(slot), slot, slot, self.registry)
-            for needed in getattr(cls, "requires", ()):
+        """Check every component's config (its own checks included) and that every slot a
+        chosen component ``requires`` is set, without building anything; fix the build order."""
+        requires: dict[str, tuple[str, ...]] = {}
+        self._classes: dict[str, type] = {}
+        for slot, row in self._slot_kinds():
+            cls, _ = component_config(self._node(slot), row.name, slot, self.registry)
+            self._classes[slot] = cls
+            requires[slot] = tuple(getattr(cls, "requires", ()))
+            for needed in requires[slot]:
                 chosen = str((self.cfg.get(needed) or {}).get("name", "none"))
                 if chosen == "none":
                     options = [n for n in self.registry.names(needed) if n != "none"]
                     raise ConfigError(
-                        f"{slot}={self.cfg[slot]['name']} needs {needed} to be set, but {needed}=none; "
-                        f"choose one of: {', '.join(options) or '(none installed)'}")
-        for key, node in (self.cfg.get("sensors") or {}).items():
-            component_config(node, "sensor", f"sensors.{key}", self.registry)
+                        f"{slot}={self._node(slot)['name']} needs {needed} to be set, but "
+                        f"{needed}=none; choose one of: {', '.join(options) or '(none installed)'}")
         if self.cfg.get("task") is not None:
             component_config(self.cfg.task, "task", "task", self.registry)
+        try:
+            self.build_order = build_order(self._slot_kinds(), requires)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
     def _context(self, slot: str) -> BuildContext:
         return BuildContext(slot=slot, rng=rng_for(self.run.seed, slot), dt_s=self.run.dt_s,
                             cache_dir=self.cache_dir, run_dir=self.run_dir,
-                            components=dict(self._components))
+                            components=dict(self._components), resolve=self._dependency)
+
+    def _dependency(self, slot: str) -> Component:
+        """Build ``slot`` because a component being built asked for it."""
+        if slot in self._building:
+            raise ConfigError(f"components need each other in a cycle: "
+                              f"{' → '.join([*self._building, slot])}")
+        if slot == "motion":
+            return self.motion_model()
+        kinds = dict(self._slot_kinds())
+        if slot not in kinds:
+            raise ConfigError(f"a component asked for {slot!r}, which is not a component slot "
+                              f"of this run ({', '.join(kinds)})")
+        return self.build(slot, kinds[slot].name, self._node(slot))
 
     def build(self, slot: str, kind: str | None = None, node: Any = None) -> Component:
         """Build (once) the component configured at ``slot``."""
@@ -86,10 +114,13 @@ class Session:
         node = self.cfg.get(slot) if node is None else node
         cls, config = component_config(node, kind, slot, self.registry)
         name = str(node["name"]) if node is not None and "name" in node else kind
+        self._building.append(slot)
         try:
             component = cls(config, self._context(slot))
         except (ValueError, LookupError) as exc:
             raise ConfigError(f"{slot} ({kind} {name!r}): {exc}") from None
+        finally:
+            self._building.pop()
         component.name = name  # the registered name, also when a class is registered twice
         self._components[slot] = component
         return component
@@ -98,9 +129,11 @@ class Session:
     def pipeline(self) -> Pipeline:
         """The built pipeline (built on first use, in dependency order)."""
         if self._pipeline is None:
-            plume = self.build("plume_source")
-            sensors = {key: self.build(f"sensors.{key}", "sensor", node)
-                       for key, node in (self.cfg.get("sensors") or {}).items()}
+            kinds = dict(self._slot_kinds())
+            for slot in self.build_order:
+                self.build(slot, kinds[slot].name, self._node(slot))
+            sensors = {slot.split(".", 1)[1]: c for slot, c in self._components.items()
+                       if slot.startswith("sensors.")}
             provided = {ch for s in sensors.values() for ch in type(s).channels}
             missing = [ch for ch in REQUIRED_CHANNELS if ch not in provided]
             if missing:
@@ -108,24 +141,53 @@ class Session:
                     f"sensors: no configured sensor provides {missing}; configured: "
                     + ", ".join(f"{k}={s.name} ({', '.join(type(s).channels)})"
                                 for k, s in sensors.items()))
-            llm = self.build("llm_backend")
-            self._pipeline = Pipeline(
-                plume_source=plume, sensors=sensors, llm_backend=llm,
-                encoder=self.build("encoder"), retriever=self.build("retriever"),
-                policy=self.build("policy"), actuator=self.build("actuator"))
+            single = {row.name: self._components[row.name] for row in component_kinds()
+                      if not row.many}
+            self._pipeline = Pipeline(sensors=sensors, **single)
             self._check_starts()
         return self._pipeline
 
     def _check_starts(self) -> None:
-        check_start_positions(self.run.episode.start, self.pipeline.plume_source.area)
+        check_start_positions(self.run.episode.start, self.pipeline.world.area)
 
     # ------------------------------------------------------------------ running
+    def decision_period(self) -> tuple[int, str]:
+        """(the decision period in steps, where it comes from).
+
+        ``episode.decision_period_steps`` when set; else the largest
+        ``suggested_decision_period_steps`` of the policy and the slots it requires (transitively:
+        the LLM policy requires llm_backend, whose bundled CPU model suggests 5); else 1.
+        """
+        configured = self.run.episode.decision_period_steps
+        if configured is not None:
+            return int(configured), "episode.decision_period_steps"
+        seen, todo, best = set(), ["policy"], (1, "")
+        while todo:
+            slot = todo.pop()
+            cls = self._classes.get(slot)
+            if slot in seen or cls is None:
+                continue
+            seen.add(slot)
+            todo += list(getattr(cls, "requires", ()))
+            suggestion = getattr(cls, "suggested_decision_period_steps", None)
+            if suggestion and suggestion > best[0]:
+                name = (self._node(slot) or {}).get("name", slot)
+                best = (int(suggestion), f"suggested by {slot}={name}")
+        return best
+
+    def motion_model(self) -> MotionModel:
+        """The run's motion model (what ``context.motion`` gives a component)."""
+        if self._motion_model is None:
+            self._motion_model = MotionModel(self.build("actuator"), self.run.motion,
+                                             self.decision_period()[0])
+        return self._motion_model
+
     def episode_spec(self) -> EpisodeSpec:
-        ep, area = self.run.episode, self.pipeline.plume_source.area
+        ep, area = self.run.episode, self.pipeline.world.area
         return EpisodeSpec.from_config(dt_s=self.run.dt_s, time_limit_s=ep.time_limit_s,
                                        success_radius_m=ep.success_radius_m, unit_m=area.unit_m,
                                        motion=self.run.motion, record_steps=self.run.output.records,
-                                       decision_period_steps=ep.decision_period_steps)
+                                       decision_period_steps=self.decision_period()[0])
 
     def start_poses(self, n_trials: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Start positions (N, 2) and headings (N,) of every trial, drawn up front so that trial
@@ -141,7 +203,7 @@ class Session:
         return start, np.full(n, np.deg2rad(st.heading_deg))
 
     def run_info(self) -> RunInfo:
-        return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.plume_source.area,
+        return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.world.area,
                        n_trials=self.run.episode.trials, components=self.pipeline.components())
 
     def run_trials(self, trial_ids: Sequence[int] | None = None) -> list[TrialResult]:
@@ -162,10 +224,11 @@ class Session:
         hook = self.pm.hook
         interrupted = False
         try:
-            hook.on_run_start(run=info)
-            for lo in range(0, len(ids), size):
-                chunk = ids[lo: lo + size]
-                run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
+            with pipeline.platform:  # connected for the run, disconnected on every path
+                hook.on_run_start(run=info)
+                for lo in range(0, len(ids), size):
+                    chunk = ids[lo: lo + size]
+                    run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
         except BaseException:  # Ctrl-C, or a component that gave up (a failed service)
             interrupted = True
             raise

@@ -19,13 +19,15 @@ from omegaconf import OmegaConf
 
 from .config import schema_for
 from .errors import ConfigError
-from .interfaces import (Actuator, Component, Encoder, LLMBackend, Policy, PlumeSource,
-                         Retriever, Sensor)
+from .interfaces import (Actuator, Component, Encoder, LLMBackend, Platform, Policy, PlumeSource,
+                         Retriever, Sensor, World)
+from .kinds import component_kinds
 from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observation, Retrieved,
                     RobotState, SearchArea)
 
 __all__ = [
-    "check_actuator", "check_encoder", "check_llm_backend", "check_plume_source", "check_policy",
+    "check_actuator", "check_encoder", "check_llm_backend", "check_platform", "check_plume_source",
+    "check_policy", "check_world",
     "check_component", "check_registered", "check_retriever", "check_sensor", "contract_node", "make_observation",
     "random_positions",
 ]
@@ -63,7 +65,10 @@ def make_observation(n: int = 4, *, area: SearchArea | None = None, seed: int = 
 def check_plume_source(plume: PlumeSource, n: int = 16) -> None:
     """Shapes, finiteness, determinism per step, batch size 1, a sane area, and the setup in
     words."""
-    a = plume.area
+    try:
+        a = plume.area
+    except ConfigError:
+        return  # the `none` plume source: reading it is a configuration mistake, reported as such
     name = type(plume).__name__
     _ensure(a.x_min < a.x_max and a.y_min < a.y_max, f"{name}.area is empty: {a}")
     _ensure(a.contains(a.source[None])[0], f"{name}: the source {a.source} lies outside its area")
@@ -87,6 +92,34 @@ def check_plume_source(plume: PlumeSource, n: int = 16) -> None:
     _ensure(plume.concentration_scale > 0, f"{name}.concentration_scale must be > 0")
     x, y, field = plume.concentration_map(0)
     _ensure(np.shape(field) == (len(y), len(x)), f"{name}.concentration_map: field must be (ny, nx)")
+
+
+def check_world(world: World) -> None:
+    """A sane area with the source inside, units, a description, and a drawable background."""
+    a = world.area
+    name = type(world).__name__
+    _ensure(isinstance(a, SearchArea), f"{name}.area must be a SearchArea")
+    _ensure(a.x_min < a.x_max and a.y_min < a.y_max, f"{name}.area is empty: {a}")
+    _ensure(a.contains(a.source[None])[0], f"{name}: the source {a.source} lies outside its area")
+    _ensure(a.unit_m > 0, f"{name}.area.unit_m must be > 0")
+    _ensure(isinstance(world.environment, str) and world.environment.strip() != "",
+            f"{name}.environment must describe the setup in words")
+    background = world.background()
+    if background is not None:
+        x, y, c = background
+        _ensure(np.shape(c) == (len(y), len(x)), f"{name}.background: c must be (ny, nx)")
+
+
+def check_platform(platform: Platform) -> None:
+    """Connects and disconnects (twice, harmlessly), and its clock starts at 0 and advances."""
+    name = type(platform).__name__
+    with platform:
+        times = [platform.time_s(k) for k in range(4)]
+        _ensure(times[0] == 0.0, f"{name}.time_s(0) must be 0 (the episode's start)")
+        _ensure(all(b > a for a, b in zip(times, times[1:])), f"{name}.time_s must increase")
+        if not platform.paced:
+            platform.wait_for_step(1)  # must return at once
+    platform.disconnect()  # a second disconnect must be harmless
 
 
 def check_sensor(sensor: Sensor, area: SearchArea, n: int = 8) -> None:
@@ -209,7 +242,7 @@ def check_component(session: Any, kind: str, name: str) -> None:
     ``contract_slots`` name, and run the kind's contract check on it."""
     registry = session.registry
     reg = registry.get(kind, name)
-    area = session.build("plume_source").area  # sensors and actuators read the plume source
+    area = session.build("world").area  # sensors and actuators are checked on the run's map
     # Components that need others (an LLM policy needs an encoder and a backend) name the
     # options to be checked with in ``contract_slots``: slot → option.
     deps = dict(getattr(reg.cls, "contract_slots", {}) or {})
@@ -222,18 +255,14 @@ def check_component(session: Any, kind: str, name: str) -> None:
                 contract_node(slot, option, dep.cls, session.cache_dir))
         node = contract_node(kind, name, reg.cls, session.cache_dir)
         component = session.build(f"contract.{kind}.{name}", kind, node)
-        checks: dict[str, Callable[[Component], None]] = {
-            "plume_source": check_plume_source,
-            "sensor": lambda c: check_sensor(c, area),
-            "encoder": check_encoder,
-            "retriever": check_retriever,
-            "llm_backend": check_llm_backend,
-            "policy": lambda c: check_policy(c, encoder=session._components.get("encoder")
-                                             if "encoder" in deps else None),
-            "actuator": lambda c: check_actuator(c, area),
-        }
+        # the kinds table names each kind's check; sensors and actuators also get the area,
+        # a policy the encoder it was built with
+        check = globals()[next(k.check for k in component_kinds() if k.name == kind)]
+        extra: dict[str, Any] = {"sensor": {"area": area}, "actuator": {"area": area},
+                                 "policy": {"encoder": session._components.get("encoder")
+                                            if "encoder" in deps else None}}.get(kind, {})
         try:
-            checks[kind](component)
+            check(component, **extra)
         except AssertionError as exc:
             raise AssertionError(f"{kind} {name!r} ({reg.origin}): {exc}") from exc
         finally:
@@ -246,8 +275,8 @@ def check_component(session: Any, kind: str, name: str) -> None:
                 session._components[slot] = previous
 
 
-PIPELINE_KINDS = ("plume_source", "sensor", "encoder", "retriever", "llm_backend", "policy",
-                  "actuator")
+#: the kinds with a contract check, from the kinds table
+PIPELINE_KINDS = tuple(k.name for k in component_kinds() if k.check)
 
 
 def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any = None) -> list[str]:

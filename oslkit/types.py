@@ -234,21 +234,31 @@ class ActionSet:
     """The meaning of a policy's integer actions: the heading each one commands.
 
     ``wind_offsets_rad[a]`` is added to the wind direction α (wind-relative sets), or
-    ``absolute_rad[a]`` is used as is (compass sets); exactly one of the two is given.
+    ``absolute_rad[a]`` is used as is (compass sets); exactly one of the two is given. A NaN
+    angle keeps the robot's heading. ``speed_factors[a]`` (optional) scales the speed rule's
+    speed for action a: 0 for "stay", 0.5 for "half speed"; None: every action at full speed.
     """
 
     name: str
     labels: tuple[str, ...]
     wind_offsets_rad: tuple[float, ...] | None = None
     absolute_rad: tuple[float, ...] | None = None
+    speed_factors: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         given = [t for t in (self.wind_offsets_rad, self.absolute_rad) if t is not None]
         if len(given) != 1 or len(given[0]) != len(self.labels):
             raise ValueError(f"action set {self.name!r}: give wind_offsets_rad or absolute_rad, "
                              f"one angle per label")
+        if self.speed_factors is not None and (
+                len(self.speed_factors) != len(self.labels)
+                or not all(0.0 <= f <= 1.0 for f in self.speed_factors)):
+            raise ValueError(f"action set {self.name!r}: speed_factors needs one factor in [0, 1] "
+                             f"per label")
         # the angle table as an array once, not per step
         object.__setattr__(self, "_table", np.asarray(given[0], dtype=np.float64))
+        object.__setattr__(self, "_factors", None if self.speed_factors is None
+                           else np.asarray(self.speed_factors, dtype=np.float64))
 
     @property
     def n(self) -> int:
@@ -260,6 +270,12 @@ class ActionSet:
         if self.wind_offsets_rad is not None:
             return wind_direction_rad + angles
         return angles + 0.0 * wind_direction_rad
+
+    def scale_speed(self, actions: np.ndarray, speed_mps: np.ndarray) -> np.ndarray:
+        """The speed (B,) of each action: ``speed_mps`` times its factor (if the set has any)."""
+        if self._factors is None:
+            return speed_mps
+        return speed_mps * self._factors.take(actions)
 
 
 #: The paper's actions (Eq. 4): 0 = surge, φ = α + 180° (against the wind); 1 = cast,
@@ -276,6 +292,17 @@ COMPASS = ActionSet(
     name=ActionSetName.COMPASS.value,
     labels=("left", "down", "right", "up"),
     absolute_rad=(np.pi, -np.pi / 2, 0.0, np.pi / 2),
+)
+
+
+#: Eight compass headings (east first, counter-clockwise) and "stay" (speed 0, heading kept):
+#: for grid-world and Bayesian policies that must be able to stand still.
+COMPASS8_STAY = ActionSet(
+    name="compass8_stay",
+    labels=("east", "northeast", "north", "northwest", "west", "southwest", "south",
+            "southeast", "stay"),
+    absolute_rad=tuple(k * np.pi / 4 for k in range(8)) + (float("nan"),),
+    speed_factors=(1.0,) * 8 + (0.0,),
 )
 
 

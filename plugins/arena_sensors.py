@@ -96,6 +96,7 @@ class MQ3Sensor(Sensor):
 
     Config = MQ3Config
     channels = ("concentration", "concentration_norm", "gas_adc_counts")
+    requires = ("plume_source",)  # a simulated sensor reads the simulated field
 
     def __init__(self, config: MQ3Config, context) -> None:
         super().__init__(config, context)
@@ -162,11 +163,12 @@ class WindSonicAnemometer(Anemometer):
 
     Config = WindSonicConfig
     channels = ("wind_u", "wind_v", "wind_speed_mps", "wind_direction_sensor_deg")
+    requires = ("plume_source",)  # a simulated sensor reads the simulated field
 
     def __init__(self, config: WindSonicConfig, context) -> None:
         super().__init__(config, context)
         self.dt_s = context.dt_s
-        self.unit_m = self.plume.area.unit_m
+        self.unit_m = context.world.area.unit_m
         self._last = np.zeros((0, 2))
 
     def reset(self, batch_size: int) -> None:

@@ -35,7 +35,7 @@ class EvaluateTask(Task):
     def run(self, session) -> int:
         run, run_dir = session.run, session.run_dir
         pipeline = session.pipeline
-        area = pipeline.plume_source.area
+        area = pipeline.world.area
         log.info("experiment %s: %d trials of policy %s on %s (%s)", run.experiment,
                  run.episode.trials, pipeline.policy.name, pipeline.plume_source.name,
                  area.describe())
@@ -45,9 +45,10 @@ class EvaluateTask(Task):
             observers.append(TrialRecorder(run_dir, steps=run.output.records))
             observers.append(DecisionRecorder(run_dir))
         spec = session.episode_spec()
-        if spec.decision_period_steps > 1:
-            log.info("the policy decides every %d steps; robots hold their action in between "
-                     "(episode.decision_period_steps)", spec.decision_period_steps)
+        period, why = session.decision_period()
+        if period > 1:
+            log.info("the policy decides every %d steps (%s); robots hold their action in "
+                     "between; episode.decision_period_steps=1 decides every step", period, why)
         batches = math.ceil(run.episode.trials / (run.episode.batch_size or run.episode.trials))
         observers.append(ProgressBar(spec.max_steps * batches, run.episode.trials,
                                      enabled=run.output.progress))
@@ -72,7 +73,7 @@ class EvaluateTask(Task):
         if run_dir is not None:
             write_summary(summary, run_dir)
             if run.output.plot:
-                plot_trajectories(pipeline.plume_source, results, run_dir / "trajectories.png",
+                plot_trajectories(pipeline.world, results, run_dir / "trajectories.png",
                                   title=run.experiment,
                                   success_radius_units=spec.success_radius_units,
                                   max_trials=run.output.max_plotted_trials)

@@ -23,7 +23,7 @@ class KinematicActuator(Actuator):
 
     def __init__(self, config, context) -> None:
         super().__init__(config, context)
-        self.unit_m = context.component("plume_source").area.unit_m
+        self.unit_m = context.world.area.unit_m
         self.dt_s = context.dt_s
 
     def reset(self, position: np.ndarray, heading_rad: np.ndarray) -> RobotState:

@@ -32,6 +32,7 @@ class ChemicalSensor(Sensor):
 
     Config = ChemicalConfig
     channels = ("concentration", "neighborhood", "concentration_norm")
+    requires = ("plume_source",)  # a simulated sensor reads the simulated field
 
     def __init__(self, config, context) -> None:
         super().__init__(config, context)
@@ -74,6 +75,7 @@ class Anemometer(Sensor):
 
     Config = AnemometerConfig
     channels = ("wind_u", "wind_v", "wind_speed_mps")
+    requires = ("plume_source",)  # a simulated sensor reads the simulated field
 
     def __init__(self, config, context) -> None:
         super().__init__(config, context)

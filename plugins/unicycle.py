@@ -82,7 +82,7 @@ class UnicycleActuator(Actuator):
 
     def __init__(self, config: UnicycleConfig, context) -> None:
         super().__init__(config, context)
-        self.unit_m = context.component("plume_source").area.unit_m
+        self.unit_m = context.world.area.unit_m
         self.dt_s = context.dt_s
         self._position = np.zeros((0, 2))
         self._heading = np.zeros(0)
@@ -140,6 +140,16 @@ class UnicycleActuator(Actuator):
     @property
     def state(self) -> RobotState:
         return RobotState(self._position, self._heading)
+
+    def predict(self, state: RobotState, command: Command, steps: int = 1) -> RobotState:
+        """The arcs the robots would drive in ``steps`` steps, turning at ≤ ω_max."""
+        n = len(state.heading_rad)
+        phi = np.broadcast_to(np.asarray(command.heading_rad, dtype=np.float64), (n,))
+        speed = np.broadcast_to(np.asarray(command.speed_mps, dtype=np.float64), (n,))
+        xy, theta = np.asarray(state.position, dtype=np.float64), wrap_angle(state.heading_rad)
+        for _ in range(steps):
+            xy, theta, _ = self._integrate(xy, theta, phi, speed)
+        return RobotState(xy, theta)
 
 
 @hookimpl

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from oslkit import hookimpl
+
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "oslkit-example"
 TIMEOUT_S = 180
@@ -136,16 +138,103 @@ def test_experiment_with_the_example_components(installed: Path, cache_dir: Path
     assert "name: gaussian" in config and "name: zigzag" in config, config
 
 
-def test_packaged_experiment_config_via_config_dir(installed: Path, cache_dir: Path,
-                                                   tmp_path: Path) -> None:
+def test_plugins_command_shows_the_config_folder(installed: Path, cache_dir: Path,
+                                                 tmp_path: Path) -> None:
+    proc = _oslkit(["plugins"], installed, cache_dir, tmp_path)
+    _ok(proc, "python -m oslkit plugins")
+    main = next(ln for ln in proc.stdout.splitlines() if ln.startswith("oslkit_example "))
+    for provided in ("config: experiment/gaussian_zigzag", "config: policy/zigzag_wide"):
+        assert provided in main, f"{provided!r} missing from {main!r}"
+    section = proc.stdout.split("Config folders", 1)[-1].splitlines()
+    folders = [ln.split() for ln in section if ln.strip()[:1].isdigit()]
+    assert [f[1] for f in folders[:2]] == ["pkg://oslkit.conf", "pkg://oslkit_example.conf"], (
+        f"oslkit's own folder should come first, then the example's:\n{proc.stdout}")
+    location = Path(folders[1][-1])
+    assert location == installed / "oslkit_example" / "conf", (
+        f"the example's folder should be the installed package data, not {location}")
+    assert (location / "experiment" / "gaussian_zigzag.yaml").is_file()
+    assert "experiment: gaussian_zigzag" in proc.stdout and "policy: zigzag_wide" in proc.stdout
+
+
+def test_packaged_experiment_runs_without_config_dir(installed: Path, cache_dir: Path,
+                                                     tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
-    proc = _oslkit(["-cd", str(EXAMPLE / "conf"), "+experiment=gaussian_zigzag",
-                    "episode.trials=3", f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}",
-                    *QUIET], installed, cache_dir, tmp_path)
-    _ok(proc, "+experiment=gaussian_zigzag from --config-dir")
+    proc = _oslkit(["+experiment=gaussian_zigzag", "episode.trials=3", f"cache_dir={cache_dir}",
+                    f"hydra.run.dir={run_dir}", *QUIET], installed, cache_dir, tmp_path)
+    _ok(proc, "+experiment=gaussian_zigzag after pip install")
     assert len(_rows(run_dir / "trials.csv")) == 3
     config = (run_dir / "config.yaml").read_text(encoding="utf-8")
     assert "experiment: gaussian_zigzag" in config and "name: geofence" in config, config
+    overrides = (run_dir / ".hydra" / "overrides.yaml").read_text(encoding="utf-8")
+    assert "searchpath" not in overrides, f"the search path is not a task override:\n{overrides}"
+
+
+def test_config_dir_extends_the_plugins_experiment(installed: Path, cache_dir: Path,
+                                                   tmp_path: Path) -> None:
+    mine = tmp_path / "mine" / "experiment"
+    mine.mkdir(parents=True)
+    (mine / "mine.yaml").write_text("# @package _global_\ndefaults:\n  - gaussian_zigzag\n"
+                                    "  - _self_\n\nexperiment: mine\nepisode:\n  trials: 2\n",
+                                    encoding="utf-8")
+    run_dir = tmp_path / "run"
+    proc = _oslkit(["-cd", str(mine.parent), "+experiment=mine", f"cache_dir={cache_dir}",
+                    f"hydra.run.dir={run_dir}", *QUIET], installed, cache_dir, tmp_path)
+    _ok(proc, "a --config-dir experiment extending the plugin's")
+    assert len(_rows(run_dir / "trials.csv")) == 2
+    config = (run_dir / "config.yaml").read_text(encoding="utf-8")
+    assert "experiment: mine" in config and "name: geofence" in config, config
+
+
+def test_packaged_configs_in_a_multirun(installed: Path, cache_dir: Path, tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    proc = _oslkit(["-m", "+experiment=gaussian_zigzag", "episode.trials=2",
+                    "policy=zigzag,zigzag_wide", f"cache_dir={cache_dir}",
+                    f"hydra.sweep.dir={sweep}", *QUIET], installed, cache_dir, tmp_path)
+    _ok(proc, "a multirun over the plugin's experiment and policy preset")
+    legs = [(sweep / job / "config.yaml").read_text(encoding="utf-8") for job in ("0", "1")]
+    assert "leg_steps: 8" in legs[0] and "leg_steps: 12" in legs[1], legs
+    assert all(len(_rows(sweep / job / "trials.csv")) == 2 for job in ("0", "1"))
+
+
+def test_bad_sweep_point_of_a_packaged_experiment_is_reported_first(
+        installed: Path, cache_dir: Path, tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    proc = _oslkit(["-m", "+experiment=gaussian_zigzag", "policy.leg_growth=1.5,0.5",
+                    f"cache_dir={cache_dir}", f"hydra.sweep.dir={sweep}", *QUIET],
+                   installed, cache_dir, tmp_path)
+    assert proc.returncode == 2, (proc.returncode, _tail(proc.stderr))
+    assert "leg_growth must be ≥ 1" in proc.stderr and "Traceback" not in proc.stderr
+    assert "sweep job with: +experiment=gaussian_zigzag policy.leg_growth=0.5" in proc.stderr
+    assert "searchpath" not in proc.stderr, proc.stderr
+    assert not sweep.exists(), "the multirun folder was created before the check"
+
+
+_COMPOSE = """
+import sys
+from oslkit.app import compose
+
+cfg = compose(["+experiment=gaussian_zigzag", "episode.trials=4"])
+assert (cfg.experiment, cfg.policy.name, cfg.plume_source.name, cfg.episode.trials) == (
+    "gaussian_zigzag", "zigzag", "gaussian", 4), cfg
+assert cfg.sensors.fence.name == "geofence", cfg.sensors
+cfg = compose(["policy=zigzag_wide", "plume_source=gaussian"])
+assert (cfg.policy.name, cfg.policy.leg_steps) == ("zigzag", 12), cfg.policy
+# a user's own hydra.searchpath is kept, ahead of the plugins' folders
+cfg = compose([f"hydra.searchpath=[file://{sys.argv[1]}]", "+experiment=mine"])
+assert (cfg.experiment, cfg.policy.name) == ("mine", "zigzag"), cfg
+print("ok")
+"""
+
+
+def test_compose_finds_the_packaged_experiment(installed: Path, cache_dir: Path,
+                                               tmp_path: Path) -> None:
+    (tmp_path / "experiment").mkdir()
+    (tmp_path / "experiment" / "mine.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - gaussian_zigzag\n  - _self_\nexperiment: mine\n",
+        encoding="utf-8")
+    proc = _python(["-c", _COMPOSE, str(tmp_path)], installed, cache_dir, tmp_path)
+    _ok(proc, "compose() with the example installed")
+    assert proc.stdout.strip().endswith("ok")
 
 
 def test_geofence_acts_only_when_configured(installed: Path, cache_dir: Path,
@@ -187,7 +276,8 @@ OURS = {"oslkit_example", "oslkit_example_geofence"}
 cfg = compose(["output.progress=false", "plume_source=gaussian", "policy=zigzag"])
 session = Session(cfg)
 needed = {(slot, str(cfg[slot].name)) for slot in
-          ("task", "plume_source", "encoder", "retriever", "llm_backend", "policy", "actuator")}
+          ("task", "plume_source", "world", "platform", "encoder", "retriever", "llm_backend",
+           "policy", "actuator") if slot in cfg}
 needed |= {("sensor", str(node.name)) for node in cfg.sensors.values()}
 only = Registry()
 for kind in REGISTRABLE_KINDS:
@@ -354,3 +444,91 @@ def test_geofence_limit_clamps_and_cuts(example) -> None:
     assert fast.speed_mps.tolist() == [0.04, 0.04], "the proposed command must not be modified"
     with pytest.raises(ValueError, match="no room"):
         GeofenceSensor(GeofenceConfig(margin=150.0), _context("sensors.fence", plume_source=plume))
+
+
+# ------------------------------------------------------------------------- config folders
+class _ConfigPlugin:
+    """A plugin object that registers config folders (pluggy names it after ``__name__``)."""
+
+    def __init__(self, name: str, *folders: object) -> None:
+        self.__name__ = name
+        self.folders = folders
+
+    @hookimpl
+    def register_config_dirs(self, register) -> None:
+        for folder in self.folders:
+            register(folder)
+
+
+def _experiment_folder(root: Path, name: str = "tiny", trials: int = 2) -> Path:
+    (root / "experiment").mkdir(parents=True)
+    (root / "experiment" / f"{name}.yaml").write_text(
+        f"# @package _global_\nexperiment: {name}\nepisode:\n  trials: {trials}\n",
+        encoding="utf-8")
+    return root
+
+
+def _fails_at_startup(capsys: pytest.CaptureFixture, *plugins: object) -> str:
+    """The one-line error of a run with these plugins (exit 2, no traceback, no folder)."""
+    from oslkit.app import run_hydra
+    from oslkit.plugins import make_plugin_manager
+
+    status = run_hydra(["episode.trials=1"], pm=make_plugin_manager(plugins=plugins))
+    err = capsys.readouterr().err
+    assert status == 2 and err.startswith("oslkit: error: ") and "Traceback" not in err, err
+    return err
+
+
+def test_a_registered_folder_is_on_the_search_path(tmp_path: Path) -> None:
+    from oslkit.app import compose
+    from oslkit.plugins import make_plugin_manager
+
+    pm = make_plugin_manager(plugins=[_ConfigPlugin("alpha", _experiment_folder(tmp_path / "a"))])
+    cfg = compose(["+experiment=tiny", "output.progress=false"], pm=pm)
+    assert (cfg.experiment, cfg.episode.trials) == ("tiny", 2)
+
+
+def test_a_name_clash_between_plugins_is_reported(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    a, b = _experiment_folder(tmp_path / "a"), _experiment_folder(tmp_path / "b", trials=3)
+    err = _fails_at_startup(capsys, _ConfigPlugin("alpha", a), _ConfigPlugin("beta", b))
+    assert "config 'experiment/tiny.yaml' is provided by both plugin 'alpha'" in err, err
+    assert "plugin 'beta'" in err and str(a) in err and str(b) in err, err
+
+
+def test_a_plugin_config_may_not_shadow_oslkits_own(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture) -> None:
+    folder = _experiment_folder(tmp_path / "a", name="original_moth")
+    err = _fails_at_startup(capsys, _ConfigPlugin("alpha", folder))
+    assert "'experiment/original_moth.yaml' is provided by both oslkit's own config" in err, err
+
+
+@pytest.mark.parametrize("where, message", [
+    ("missing", "does not exist"),
+    ("relative", "is relative"),
+    ("pkg://oslkit_no_such_package.conf", "cannot be imported"),
+    ("pkg://oslkit_example", "not a regular package"),  # a namespace folder (see below)
+])
+def test_a_bad_config_folder_is_reported(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                         monkeypatch: pytest.MonkeyPatch, where: str,
+                                         message: str) -> None:
+    if where == "missing":
+        where = str(tmp_path / "nope")
+    elif where == "relative":
+        where = "conf"
+    else:  # a folder without __init__.py, importable as a namespace package
+        (tmp_path / "oslkit_example").mkdir()
+        monkeypatch.syspath_prepend(str(tmp_path))
+        monkeypatch.delitem(sys.modules, "oslkit_example", raising=False)
+    err = _fails_at_startup(capsys, _ConfigPlugin("alpha", where))
+    assert "plugin 'alpha': register_config_dirs" in err and message in err, err
+
+
+def test_search_path_override_merges_in_order() -> None:
+    from oslkit.searchpath import BUILTIN, ConfigDir, with_search_path
+
+    dirs = [ConfigDir(BUILTIN, "pkg://oslkit.conf", "", ()),
+            ConfigDir("alpha", "pkg://alpha.conf", "", ("experiment/a",))]
+    assert with_search_path(["x=1"], dirs[:1]) == ["x=1"], "no plugin folder: unchanged"
+    assert with_search_path(["hydra.searchpath=[file:///u]", "x=1"], dirs, ["file:///cd"]) == [
+        "hydra.searchpath=['file:///cd','file:///u','pkg://alpha.conf']", "x=1"]

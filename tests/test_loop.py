@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from omegaconf import open_dict
 
+from oslkit.errors import ConfigError
 from oslkit.interfaces import Policy
 from oslkit.loop import ContractError, run_batch
 from oslkit.plugins import make_plugin_manager
@@ -179,16 +180,25 @@ def test_decision_period_holds_actions_between_decisions(make_session, period):
         assert np.allclose(diff, 0.0, atol=1e-9)
 
 
-def test_decision_period_from_the_llm_backend():
-    """The LLM experiments take their decision period from the backend: 1 (every step, the
-    paper) for litellm and scripted, 5 for the bundled CPU model; an override wins."""
+def test_decision_period_suggested_by_the_components_the_policy_needs():
+    """Left at null, the decision period is what the policy's components suggest: 5 for the
+    bundled CPU model (llm_backend=smollm2), every step (the paper) for litellm and scripted;
+    a configured value wins; the moth rule, which needs no LLM, decides every step."""
     from oslkit.app import compose
+    from oslkit.session import Session
 
     def period(*overrides):
-        return compose(["+experiment=flipped_3shot", *overrides]).episode.decision_period_steps
+        with Session(compose(["+experiment=flipped_3shot", *overrides])) as session:
+            return session.decision_period()
 
-    assert period() == 5
-    assert period("llm_backend=litellm") == 1
-    assert period("llm_backend=scripted") == 1
-    assert period("llm_backend=scripted", "llm_backend.decision_period_steps=2") == 2
-    assert period("episode.decision_period_steps=1") == 1
+    assert period() == (5, "suggested by llm_backend=smollm2")
+    assert period("llm_backend=litellm")[0] == 1
+    assert period("llm_backend=scripted")[0] == 1
+    assert period("llm_backend=scripted", "episode.decision_period_steps=2") == (
+        2, "episode.decision_period_steps")
+    assert period("episode.decision_period_steps=1")[0] == 1
+    # a backend configured but not needed by the policy suggests nothing
+    assert period("policy=moth")[0] == 1
+    with pytest.raises(ConfigError, match="decision_period_steps must be ≥ 1"):
+        compose_session = Session(compose(["episode.decision_period_steps=0"]))
+        compose_session.close()

@@ -3,9 +3,10 @@
 # per decision. Offline by default: SmolLM2-135M-Instruct served on 127.0.0.1 (its decisions are
 # close to chance; point it at a real model with llm_backend=litellm llm_backend.model=…).
 # The memory is built on first use (moth teacher, original map) under the cache folder.
-# How often the LLM is asked comes from the backend: every step for a real model (the paper),
-# every 5th step for the bundled CPU model (robots hold their action in between), so that the
-# offline run of 10 trials finishes in minutes. Override with episode.decision_period_steps=N.
+# How often the LLM is asked (episode.decision_period_steps, left at null) is what the backend
+# suggests: every step for a real model (the paper), every 5th step for the bundled CPU model
+# (robots hold their action in between), so that the offline run of 10 trials finishes in
+# minutes. Override with episode.decision_period_steps=N.
 defaults:
   - override /policy: llm
   - override /encoder: scenario
@@ -15,7 +16,6 @@ defaults:
 experiment: original_3shot
 episode:
   trials: 10
-  decision_period_steps: ${oc.select:llm_backend.decision_period_steps,1}
 plume_source:
   flip: false
 retriever:

@@ -26,14 +26,16 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any, Mapping
-
-import torch
+from typing import TYPE_CHECKING, Any, Mapping
 
 from oslkit.errors import OslkitError
+from oslkit.extras import require
 from oslkit.types import COMPASS, ActionSet
 
 from .observation import LAYOUTS, ObservationSpec
+
+if TYPE_CHECKING:  # pragma: no cover
+    import torch
 
 __all__ = ["CheckpointError", "FORMAT", "FORMAT_VERSION", "check_compatible", "load_checkpoint",
            "save_checkpoint"]
@@ -51,6 +53,7 @@ def save_checkpoint(path: Path, payload: Mapping[str, Any]) -> None:
     """Write ``payload`` (plus the format fields) to ``path`` atomically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    torch = require("torch", by="writing a DQN checkpoint", extra="dqn")
     data = {"format": FORMAT, "format_version": FORMAT_VERSION, **payload}
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -75,6 +78,7 @@ def load_checkpoint(path: Path, *, map_location: str | torch.device = "cpu") -> 
         raise CheckpointError(f"DQN checkpoint {path} is a folder; give the .pt file in it "
                               f"(checkpoint.pt, or episodes-<N>.pt)")
     raw = path.read_bytes()
+    torch = require("torch", by="reading a DQN checkpoint", extra="dqn")
     try:
         data = torch.load(io.BytesIO(raw), map_location=map_location, weights_only=True)
     except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as exc:

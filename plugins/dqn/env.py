@@ -1,10 +1,11 @@
 """``VectorOSLEnv``: oslkit's public reinforcement-learning interface.
 
 ``n_envs`` episodes advance in lockstep on the components of a :class:`~oslkit.session.Session`
-(its plume source, sensors and actuator, its motion rule through
-:func:`oslkit.motion.command_for`, its episode limits, success radius and start ranges), so an
-agent trains on exactly the environment that ``python -m oslkit`` evaluates, for any plume
-source. Finished episodes reset themselves (Gymnasium's vector-env convention, "next-step"
+(its world, platform, sensors and actuator, its motion rule, its episode limits, success radius
+and start ranges) through the same :class:`oslkit.stepper.Stepper` that ``python -m oslkit``
+evaluates with — the agent's actions take the place of the policy's, and the
+``override_command`` veto and the observers act on every step — so an agent trains on exactly
+the environment that is evaluated, for any plume source. Finished episodes reset themselves (Gymnasium's vector-env convention, "next-step"
 style: the row's returned observation is already the new episode's first one and the last one
 of the ended episode is in ``info["final_obs"]``).
 
@@ -38,9 +39,9 @@ import numpy as np
 from oslkit.config import StartMode
 from oslkit.errors import ConfigError
 from oslkit.loop import REQUIRED_CHANNELS, EpisodeSpec
-from oslkit.motion import command_for
 from oslkit.session import Session, check_start_positions
-from oslkit.types import COMPASS, Decision, Observation, RobotState
+from oslkit.stepper import Stepper
+from oslkit.types import COMPASS, Observation, RobotState
 
 from .observation import LAYOUTS, ObservationBuilder, ObservationSpec
 from .reward import RewardConfig, reward_eq6
@@ -96,6 +97,8 @@ class VectorOSLEnv:
         self.flip_augment = bool(flip_augment)
         run = session.run
         self.plume = session.build("plume_source")
+        self.world = session.build("world")
+        self.platform = session.build("platform")
         self.sensors = {key: session.build(f"sensors.{key}", "sensor", node)
                         for key, node in (session.cfg.get("sensors") or {}).items()}
         provided = {ch for s in self.sensors.values() for ch in type(s).channels}
@@ -103,14 +106,14 @@ class VectorOSLEnv:
         if missing:
             raise ConfigError(f"sensors: no configured sensor provides {missing}")
         self.actuator = session.build("actuator")
-        self.area = self.plume.area
+        self.area = self.world.area
         self.start = run.episode.start
         check_start_positions(self.start, self.area)
         if self.flip_augment:
             self._check_mirrored_starts()
         self.motion = run.motion
         ep = run.episode
-        if getattr(ep, "decision_period_steps", 1) != 1:
+        if ep.decision_period_steps not in (None, 1):
             # one env step is one decision; repeating actions in between (a frame skip) would
             # change the MDP the paper's DQN learns
             raise ConfigError(f"episode.decision_period_steps={ep.decision_period_steps}: the RL "
@@ -119,6 +122,10 @@ class VectorOSLEnv:
         self.episode = EpisodeSpec.from_config(
             dt_s=run.dt_s, time_limit_s=ep.time_limit_s, success_radius_m=ep.success_radius_m,
             unit_m=self.area.unit_m, motion=run.motion, record_steps=False)
+        # the loop's own step, with the agent deciding: the veto and observers apply here too
+        self._stepper = Stepper(sensors=self.sensors, actuator=self.actuator, world=self.world,
+                                platform=self.platform, spec=self.episode, hook=session.pm.hook)
+        self._connected = False
         a = self.area
         self.spec = obs_spec or ObservationSpec(
             layout=observation, x_min=a.x_min, x_max=a.x_max, y_min=a.y_min, y_max=a.y_max,
@@ -177,17 +184,6 @@ class VectorOSLEnv:
         heading = np.where(mirror, -heading, heading)
         return xy, heading, mirror
 
-    def _sense(self, state: RobotState, step: int, ids: np.ndarray) -> Observation:
-        channels: dict[str, np.ndarray] = {}
-        for sensor in self.sensors.values():
-            channels.update(sensor.read(state, step, ids))
-        return Observation(step=step, time_s=step * self.episode.dt_s, agent_ids=ids,
-                           position=state.position, heading_rad=state.heading_rad,
-                           concentration=channels["concentration"],
-                           concentration_norm=channels["concentration_norm"],
-                           wind_u=channels["wind_u"], wind_v=channels["wind_v"],
-                           channels=channels)
-
     def _observe(self, obs: Observation, rows: np.ndarray | slice,
                  mirror: np.ndarray) -> np.ndarray:
         if self.flip_augment and np.count_nonzero(mirror):
@@ -206,16 +202,17 @@ class VectorOSLEnv:
             self._seed = int(seed)
             self._rng = np.random.default_rng(self._seed)
         n = self.n_envs
-        for sensor in self.sensors.values():
-            sensor.reset(n)
+        if not self._connected:
+            self.platform.connect()
+            self._connected = True
         xy, heading, self._mirror = self._draw_starts(n)
-        state = self.actuator.reset(xy, heading)
+        state = self._stepper.reset(xy, heading)  # sensors, then the actuator
         self._clock = 0
         self._t = np.zeros(n, np.int64)
         self._return = np.zeros(n, np.float64)
         self._hist = np.repeat(state.position[:, None, :], 4, axis=1)  # p_t, p_t-1, p_t-2, p_t-3
         self._builder.reset(n)
-        self._last = self._sense(state, 0, self._ids)
+        self._last = self._stepper.sense(state, 0, self._ids)
         self._started = True
         return self._observe(self._last, slice(None), self._mirror)
 
@@ -239,19 +236,16 @@ class VectorOSLEnv:
         a = a.astype(np.int64, copy=False)
         mirror = self._mirror
         true_a = np.where(mirror, MIRRORED_ACTION[a], a) if self.flip_augment else a
-        command = command_for(Decision(true_a, COMPASS), self._last, self.motion)
         old = self._hist[:, 0]
-        state = self.actuator.apply(command, self._ids)
-        new = state.position
+        out = self._stepper.step(self._clock, self._ids, obs=self._last, actions=true_a,
+                                 action_set=COMPASS)
+        new = out.new_position
         self._clock += 1
         self._t += 1
-        obs = self._sense(state, self._clock, self._ids)
+        obs = self._stepper.sense(out.state, self._clock, self._ids)
 
         # outcomes: success first, then leaving the map; still inside at the limit = timeout
-        area, r_units = self.area, self.episode.success_radius_units
-        dx, dy = new[:, 0] - area.source_x, new[:, 1] - area.source_y
-        success = np.hypot(dx, dy) <= r_units
-        inside = area.contains(new)
+        success, inside = out.success, out.inside
         terminated = success | ~inside
         truncated = ~terminated & (self._t >= self.episode.max_steps)
         step_vec = new - old
@@ -291,14 +285,14 @@ class VectorOSLEnv:
         cur = self.actuator.state
         position, head = cur.position.copy(), cur.heading_rad.copy()
         position[rows], head[rows] = xy, heading
-        state = self.actuator.reset(position, head)
+        state = self._stepper.place(position, head)
         self._mirror = self._mirror.copy()
         self._mirror[rows] = mirror
         self._t[rows] = 0
         self._return[rows] = 0.0
         self._hist[rows] = xy[:, None, :]
         sub = RobotState(state.position[rows], state.heading_rad[rows])
-        fresh = self._sense(sub, self._clock, rows)
+        fresh = self._stepper.sense(sub, self._clock, rows)
         self._builder.reset_rows(rows)
         vec[rows] = self._observe(fresh, rows, mirror)
         # the next command reads these rows' fresh observation
@@ -322,7 +316,11 @@ class VectorOSLEnv:
         self._rng.bit_generator.state = state
 
     def close(self) -> None:
-        """Close the session if this env opened it (:meth:`from_overrides`)."""
+        """Disconnect the platform, and close the session if this env opened it
+        (:meth:`from_overrides`)."""
+        if self._connected:
+            self.platform.disconnect()
+            self._connected = False
         if self._owns_session:
             self.session.close()
             self._owns_session = False

@@ -23,15 +23,14 @@ from pathlib import Path
 from typing import Any, List, Optional
 
 import numpy as np
-import torch
 
 from oslkit.errors import ConfigError
+from oslkit.extras import require
 from oslkit.interfaces import BuildContext, Policy
 from oslkit.types import COMPASS, Decision, Encoded, Observation, Retrieved
 
 from .checkpoint import (FORMAT_VERSION, CheckpointError, check_compatible, load_checkpoint,
                          save_checkpoint)
-from .network import QNetwork, resolve_device
 from .observation import LAYOUTS, ObservationBuilder, ObservationSpec
 
 __all__ = ["DQNPolicy", "DQNPolicyConfig", "cached_checkpoint_dir", "write_untrained_checkpoint"]
@@ -111,6 +110,9 @@ class DQNPolicy(Policy):
 
     def __init__(self, config: DQNPolicyConfig, context: BuildContext) -> None:
         super().__init__(config, context)
+        torch = require("torch", by="policy=dqn", extra="dqn")
+        from .network import QNetwork, resolve_device
+
         if config.checkpoint:
             path = Path(config.checkpoint).expanduser()
         else:
@@ -148,6 +150,8 @@ class DQNPolicy(Policy):
         self.builder.reset(batch_size)
 
     def decide(self, obs: Observation, encoded: Encoded, retrieved: Retrieved) -> Decision:
+        import torch  # imported when the policy was built
+
         ids = obs.agent_ids
         x = self.builder.build(obs, ids)
         with torch.no_grad():
@@ -172,6 +176,9 @@ def write_untrained_checkpoint(path: Path, spec: ObservationSpec,
                                hidden: tuple[int, ...] = (128, 128), seed: int = 0,
                                **extra: Any) -> Path:
     """A checkpoint holding a freshly initialised network (tests, examples)."""
+    torch = require("torch", by="writing a DQN checkpoint", extra="dqn")
+    from .network import QNetwork
+
     torch.manual_seed(seed)
     net = QNetwork(spec.dim, COMPASS.n, hidden)
     payload = {"observation": spec.as_dict(),

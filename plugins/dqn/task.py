@@ -25,12 +25,11 @@ import numpy as np
 from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
+from oslkit.extras import require
 from oslkit.recording import atomic_write_text
 from oslkit.tasks import Task
 
 from .config import TrainConfig, config_hash
-from .env import VectorOSLEnv
-from .trainer import CURVE_COLUMNS, Trainer
 
 __all__ = ["TrainDQNTask", "trained_on", "write_curve"]
 
@@ -54,6 +53,8 @@ def trained_on(session) -> dict[str, Any]:
 
 def write_curve(rows: list[dict[str, float]], folder: Path, title: str) -> None:
     """curve.csv and curve.png (mean return and success rate per block of episodes)."""
+    from .trainer import CURVE_COLUMNS
+
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(CURVE_COLUMNS))
     writer.writeheader()
@@ -85,7 +86,14 @@ def write_curve(rows: list[dict[str, float]], folder: Path, title: str) -> None:
 class TrainDQNTask(Task):
     Config = TrainConfig
 
+    def __init__(self, config: TrainConfig) -> None:
+        require("torch", by="task=train_dqn", extra="dqn")
+        super().__init__(config)
+
     def run(self, session) -> int:
+        from .env import VectorOSLEnv
+        from .trainer import Trainer
+
         c: TrainConfig = self.config
         run = session.run
         seed = run.seed if c.seed is None else c.seed

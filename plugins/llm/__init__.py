@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from oslkit import hookimpl
 
-from .backends import LiteLLMBackend, LocalLLMBackend
 from .encoder import ScenarioEncoder
+from .litellm_backend import LiteLLMBackend
+from .local import LocalLLMBackend
 from .policy import KNNPolicy, LLMPolicy
 from .scripted import ScriptedLLMBackend
 from .show import decision_command

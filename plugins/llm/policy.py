@@ -83,9 +83,12 @@ class LLMPolicy(Policy):
     def __init__(self, config: LLMPolicyConfig, context) -> None:
         super().__init__(config, context)
         self.backend: LLMBackend = context.component("llm_backend")
-        # the setup the prompt describes: the plume source's words (the arena is no wind tunnel)
-        plume = (getattr(context, "components", None) or {}).get("plume_source")
-        self.environment: str = getattr(plume, "environment", None) or PAPER_ENVIRONMENT
+        # the setup the prompt describes: the world's words (the arena is no wind tunnel)
+        try:
+            world = context.component("world")
+        except (LookupError, AttributeError):  # built on its own, outside a run
+            world = None
+        self.environment: str = getattr(world, "environment", None) or PAPER_ENVIRONMENT
         #: LLM calls that failed in a row, across steps and episodes of the run
         self.consecutive_errors = 0
 

@@ -28,8 +28,6 @@ class ScriptedConfig:
     mode: ScriptMode = ScriptMode.cycle
     replies: List[str] = field(default_factory=lambda: ["Moving across the wind. Response to user:#### 1"])
     threshold: float = 1.0
-    #: the decision period LLM experiments use with this backend (see CallConfig)
-    decision_period_steps: int = 1
 
     def __post_init__(self) -> None:
         if self.mode == ScriptMode.cycle and not self.replies:

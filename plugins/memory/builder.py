@@ -290,7 +290,7 @@ class BuildMemoryTask(Task):
                                                 enabled=run.output.progress)]
             log.info("build_memory: %d episodes of policy %s on %s (%s); teacher %s, threshold "
                      "%g", run.episode.trials, pipeline.policy.name, pipeline.plume_source.name,
-                     pipeline.plume_source.area.describe(), config.teacher.value, threshold)
+                     pipeline.world.area.describe(), config.teacher.value, threshold)
             for obs in observers:
                 session.pm.register(obs)
             try:
@@ -350,7 +350,7 @@ class BuildMemoryTask(Task):
         if config.teacher == Teacher.llm and kept:
             reasonings, sources = llm_reasonings(session.pipeline.llm_backend, kept, actions,
                                                  reasonings, config,
-                                                 session.pipeline.plume_source.environment)
+                                                 session.pipeline.world.environment)
         plume = session.pipeline.plume_source.name
         experiences = [
             Experience(scenario=s.scenario, reasoning=r, action=a, metadata={

@@ -39,6 +39,7 @@ from typing import Any, Dict, Iterator, Mapping, Optional, Sequence
 import numpy as np
 
 from oslkit.errors import ConfigError
+from oslkit.extras import require
 from oslkit.types import Experience
 
 from .embedders import Embedder, check_embedder_spec, make_embedder
@@ -233,7 +234,8 @@ def _locked_message(folder: Path, waited_s: float) -> str:
 
 
 def _connect(config: StoreConfig, *, must_exist: bool = False) -> Any:
-    from qdrant_client import QdrantClient
+    QdrantClient = require("qdrant_client", by="the Qdrant memory", extra="memory",
+                           package="qdrant-client").QdrantClient
 
     mode = config.mode
     if mode == StoreMode.memory:

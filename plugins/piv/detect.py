@@ -12,6 +12,8 @@ import zipfile
 from enum import Enum
 from pathlib import Path
 
+from oslkit.extras import require
+
 from .errors import PivFileError, PivFormatError
 from .text import NUMBER_ROW, detect_decimal
 
@@ -89,7 +91,7 @@ def _binary(path: Path, head: bytes) -> PivFormat | None:
 
 
 def _hdf5_kind(path: Path) -> PivFormat | None:
-    import h5py
+    h5py = require("h5py", by="reading an HDF5 PIV file")
 
     try:
         with h5py.File(path, "r") as f:

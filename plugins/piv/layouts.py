@@ -20,6 +20,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from oslkit.extras import require
+
 from .errors import PivFileError
 from .raw import RawFrame, check_regular
 from .units import normalise_length_unit, normalise_velocity_unit
@@ -165,7 +167,7 @@ def _read_netcdf3(path: Path) -> list[RawFrame]:
 
 
 def _read_netcdf4(path: Path) -> list[RawFrame]:
-    import h5py
+    h5py = require("h5py", by="reading a netCDF-4 PIV file")
 
     try:
         with h5py.File(path, "r") as f:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from oslkit.extras import require
+
 from .errors import PivFileError
 from .raw import RawFrame, check_regular
 
@@ -131,7 +133,7 @@ def _scalar(value: Any, default: float) -> float:
 
 # ----------------------------------------------------------------------------- HDF5 (v7.3)
 def _read_hdf5(path: Path) -> tuple[list, float, float]:
-    import h5py
+    h5py = require("h5py", by="reading a PIVlab v7.3 MAT-file")
 
     try:
         f = h5py.File(path, "r")

@@ -7,7 +7,7 @@ import json
 from stub_openai import Behaviour
 
 from oslkit.types import ChatRequest, Completion
-from oslkit_plugins.llm.backends import LiteLLMBackend
+from oslkit_plugins.llm.litellm_backend import LiteLLMBackend
 from oslkit_plugins.llm.cache import ResponseCache, cache_key
 
 

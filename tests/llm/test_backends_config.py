@@ -9,7 +9,7 @@ import pytest
 from stub_openai import Behaviour
 
 from oslkit.types import ChatRequest
-from oslkit_plugins.llm.backends import LiteLLMBackend, LiteLLMConfig
+from oslkit_plugins.llm.litellm_backend import LiteLLMBackend, LiteLLMConfig
 
 
 def requests(n: int) -> list[ChatRequest]:
@@ -89,7 +89,7 @@ def test_concurrency_bounds_the_requests_in_flight(make_backend, stub):
 def test_the_local_backend_sends_its_answer_grammar(make_backend, stub):
     """The grammar reaches llama.cpp's server in the request body (litellm's extra_body),
     beside any extra_body of the user's; grammar=null sends none."""
-    from oslkit_plugins.llm.backends import PAPER_ANSWER_GRAMMAR, LocalLLMBackend
+    from oslkit_plugins.llm.local import PAPER_ANSWER_GRAMMAR, LocalLLMBackend
 
     backend = make_backend(LocalLLMBackend, url=stub.api_base, cache=False,
                            params={"extra_body": {"top_k": 5}})
@@ -103,10 +103,9 @@ def test_the_local_backend_sends_its_answer_grammar(make_backend, stub):
 
 @pytest.mark.parametrize("overrides, words", [
     ({"grammar": "  "}, "grammar must be a GBNF grammar or null"),
-    ({"decision_period_steps": 0}, "decision_period_steps must be ≥ 1"),
 ])
 def test_bad_local_values_are_rejected(overrides, words):
-    from oslkit_plugins.llm.backends import LocalConfig
+    from oslkit_plugins.llm.local import LocalConfig
 
     with pytest.raises(ValueError, match=words):
         LocalConfig(**overrides)

@@ -16,7 +16,7 @@ from stub_openai import Behaviour, closed_port
 from oslkit.interfaces import BuildContext
 from oslkit.testing import make_observation
 from oslkit.types import ChatRequest, Retrieved
-from oslkit_plugins.llm.backends import LiteLLMBackend
+from oslkit_plugins.llm.litellm_backend import LiteLLMBackend
 from oslkit_plugins.llm.encoder import ScenarioConfig, ScenarioEncoder
 from oslkit_plugins.llm.policy import LLMPolicy, LLMPolicyConfig
 

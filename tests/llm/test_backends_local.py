@@ -19,7 +19,7 @@ from oslkit.interfaces import BuildContext
 from oslkit.testing import check_llm_backend, make_observation
 from oslkit.types import ChatRequest, Retrieved
 from oslkit_plugins.llm import server as server_mod
-from oslkit_plugins.llm.backends import LocalConfig, LocalLLMBackend
+from oslkit_plugins.llm.local import LocalConfig, LocalLLMBackend
 from oslkit_plugins.llm.encoder import ScenarioConfig, ScenarioEncoder
 from oslkit_plugins.llm.policy import LLMPolicy, LLMPolicyConfig
 from oslkit_plugins.llm.server import LlamaServer, ServerError, bundled_model_path

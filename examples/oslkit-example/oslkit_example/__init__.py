@@ -7,7 +7,9 @@ the components are registered only when oslkit asks.
 * ``plume_source=gaussian``: an analytic Gaussian plume (:mod:`oslkit_example.gaussian`);
 * ``policy=zigzag``: surge in the plume, zigzag outside it (:mod:`oslkit_example.zigzag`);
 * ``sensor@sensors.chemical=noisy_chemical``: a slow, noisy gas sensor
-  (:mod:`oslkit_example.sensors`).
+  (:mod:`oslkit_example.sensors`);
+* config files in the package ``oslkit_example.conf`` (package data): the experiment
+  ``+experiment=gaussian_zigzag`` and the policy preset ``policy=zigzag_wide``.
 
 The opt-in geofence (:mod:`oslkit_example.geofence`) is a second plugin of this distribution,
 under its own entry point.
@@ -39,3 +41,8 @@ def register_policies(register) -> None:
 @hookimpl
 def register_sensors(register) -> None:
     register("noisy_chemical", NoisyChemicalSensor)
+
+
+@hookimpl
+def register_config_dirs(register) -> None:
+    register("pkg://oslkit_example.conf")

@@ -60,7 +60,7 @@ class GeofenceSensor(Sensor):
 
     def __init__(self, config: GeofenceConfig, context: BuildContext) -> None:
         super().__init__(config, context)
-        area = context.component("plume_source").area
+        area = context.world.area
         m = config.margin
         self.low = np.array([area.x_min + m, area.y_min + m])
         self.high = np.array([area.x_max - m, area.y_max - m])

@@ -44,6 +44,7 @@ class NoisyChemicalSensor(Sensor):
 
     Config = NoisyChemicalConfig
     channels = ("concentration", "neighborhood", "concentration_norm")
+    requires = ("plume_source",)  # a simulated sensor reads the simulated field
 
     def __init__(self, config: NoisyChemicalConfig, context: BuildContext) -> None:
         super().__init__(config, context)

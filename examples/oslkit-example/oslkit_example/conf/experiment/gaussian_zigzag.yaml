@@ -1,7 +1,7 @@
 # @package _global_
-# The zigzag policy on the Gaussian plume, with the opt-in geofence. oslkit does not look for
-# config files inside plugins: add this folder to Hydra's search path with --config-dir (-cd):
-#   python -m oslkit -cd examples/oslkit-example/conf +experiment=gaussian_zigzag
+# The zigzag policy on the Gaussian plume, with the opt-in geofence. This folder is package data
+# of oslkit-example and the plugin registers it (register_config_dirs), so after pip install:
+#   python -m oslkit +experiment=gaussian_zigzag
 defaults:
   - /sensor@sensors.fence: geofence
   - override /plume_source: gaussian
