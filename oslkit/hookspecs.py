@@ -42,7 +42,8 @@ Register = Callable[[str, type], None]
 # --------------------------------------------------------------------------- registration
 @hookspec
 def register_plume_sources(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.PlumeSource` classes (config group ``plume_source``)."""
+    """Register :class:`oslkit.interfaces.PlumeSource` classes (config group ``plume_source``):
+    simulated concentration and wind fields that simulated sensors read."""
 
 
 @hookspec
@@ -65,27 +66,32 @@ def register_sensors(register: Register) -> None:
 
 @hookspec
 def register_encoders(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.Encoder` classes (config group ``encoder``)."""
+    """Register :class:`oslkit.interfaces.Encoder` classes (config group ``encoder``): they
+    turn a step's observations into scenario texts or features for retrievers and policies."""
 
 
 @hookspec
 def register_retrievers(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.Retriever` classes (config group ``retriever``)."""
+    """Register :class:`oslkit.interfaces.Retriever` classes (config group ``retriever``):
+    memories of experiences, queried for the top-k most similar to each scenario."""
 
 
 @hookspec
 def register_llm_backends(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.LLMBackend` classes (config group ``llm_backend``)."""
+    """Register :class:`oslkit.interfaces.LLMBackend` classes (config group ``llm_backend``):
+    chat-completion services that answer a batch of requests concurrently."""
 
 
 @hookspec
 def register_policies(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.Policy` classes (config group ``policy``)."""
+    """Register :class:`oslkit.interfaces.Policy` classes (config group ``policy``): they
+    choose an action per robot from its observation, encoding and retrieved experiences."""
 
 
 @hookspec
 def register_actuators(register: Register) -> None:
-    """Register :class:`oslkit.interfaces.Actuator` classes (config group ``actuator``)."""
+    """Register :class:`oslkit.interfaces.Actuator` classes (config group ``actuator``): they
+    execute each step's commands, in simulation or on a robot."""
 
 
 @hookspec

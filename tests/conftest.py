@@ -115,26 +115,26 @@ def start_cli(tmp_path: Path, cache_dir: Path) -> Iterator[Callable[..., subproc
 
 
 class FakePlugin:
-    """A plugin object registering ``components`` ({kind: {name: cls}}) under ``name``.
+    """A plugin object registering ``components`` ({kind: {name: cls}}) under ``name``, through
+    the registration hook of each kind it is given (``register_policies`` for ``policy`` …).
 
     pluggy names a registered object after its ``__name__``, so errors can be checked for it.
     """
 
     def __init__(self, name: str, components: Mapping[str, Mapping[str, type]]) -> None:
+        from oslkit.kinds import kind as kind_row
+
         self.__name__ = name
         self.components = components
+        for kind in components:  # one hook implementation per kind given, as a plugin has
+            setattr(self, kind_row(kind).hook, self._hook(kind))
 
-    def _register(self, kind: str, register: Callable[[str, type], None]) -> None:
-        for name, cls in self.components.get(kind, {}).items():
-            register(name, cls)
+    def _hook(self, kind: str) -> Callable[..., None]:
+        def register_kind(register: Callable[[str, type], None]) -> None:
+            for name, cls in self.components.get(kind, {}).items():
+                register(name, cls)
 
-    @hookimpl
-    def register_policies(self, register):
-        self._register("policy", register)
-
-    @hookimpl
-    def register_sensors(self, register):
-        self._register("sensor", register)
+        return hookimpl(register_kind)
 
 
 @pytest.fixture

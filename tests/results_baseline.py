@@ -65,7 +65,8 @@ def run_case(name: str, out: Path, cache_dir: Path, env: dict[str, str] | None =
             "output.progress=false", f"hydra.run.dir={out}", f"cache_dir={cache_dir}"]
     done = subprocess.run(argv, capture_output=True, text=True, env=env or dict(os.environ))
     if done.returncode != 0:
-        raise RuntimeError(f"{name} failed ({done.returncode}): {done.stderr[-2000:]}")
+        raise RuntimeError(f"{name} failed ({done.returncode}): "
+                           f"{(done.stdout + done.stderr)[-2000:]}")
     return out
 
 
