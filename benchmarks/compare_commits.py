@@ -30,7 +30,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-ROW = re.compile(r"^\s*(\d+)\s+(on|off)\s+[\d,]+\s+\d+\s+[\d.]+\s+([\d,]+)\s+([\d,]+)\s+([\d,]+)\s+([\d,]+)")
+ROW = re.compile(r"(?m)^\s*(\d+)\s+(on|off)\s+[\d,]+\s+\d+\s+[\d.]+\s+([\d,]+)\s+([\d,]+)\s+([\d,]+)\s+([\d,]+)")
 
 
 def old_tree(base: str, where: Path) -> dict[str, str]:

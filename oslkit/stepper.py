@@ -43,7 +43,7 @@ class ContractError(OslkitError):
     """A component returned something its interface does not allow (a plugin bug)."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: a frozen __init__ costs ~3× more, once per step
 class StepResult:
     """What one step did, for the active robots (arrays of length ``len(ids)``).
 
@@ -144,6 +144,10 @@ class Stepper:
         self.sensors = list(sensors.values())
         self.actuator, self.world, self.platform, self.spec = actuator, world, platform, spec
         self.hook = hook if hook is not None else NoHooks()
+        # the three per-step hook callers, looked up once per batch rather than every step
+        self._on_step_start = self.hook.on_step_start
+        self._override_command = self.hook.override_command
+        self._on_step_end = self.hook.on_step_end
         self.policy, self.encoder, self.retriever = policy, encoder, retriever
         self.area = world.area
         self.period = int(spec.decision_period_steps)
@@ -197,10 +201,8 @@ class Stepper:
         sensed already; ``actions`` (with ``action_set``): the caller's decision, else the
         policy's."""
         full = len(ids) == self.batch
-        # While every robot is active, index with a slice: cheaper than the fancy index `ids`.
-        sel: slice | np.ndarray = slice(None) if full else ids
         state = self.state
-        call_hook(self.hook.on_step_start, step=step, state=state, agent_ids=ids)
+        call_hook(self._on_step_start, step=step, state=state, agent_ids=ids)
         if self._paced:
             self.platform.wait_for_step(step)
         if obs is None:
@@ -214,25 +216,27 @@ class Stepper:
             decision = Decision(np.asarray(actions), action_set or self._held_set)
             actions = decision.actions
         else:
-            decision, actions = self._decide(step, obs, ids, sel, full)
+            decision, actions = self._decide(step, obs, ids, full)
         command = command_for(decision, obs, self.spec.motion)
-        override = call_hook(self.hook.override_command, observation=obs, command=command)
+        override = call_hook(self._override_command, observation=obs, command=command)
         if override is not None:
             if np.shape(override.heading_rad) != (len(ids),):
                 raise ContractError("override_command returned a command of the wrong batch size")
             command = override
-        old_position = obs.position
         state = self.state = self.actuator.apply(command, ids)
         new_position = state.position if full else state.position.take(ids, axis=0)
-        call_hook(self.hook.on_step_end, step=step, observation=obs, decision=decision,
+        call_hook(self._on_step_end, step=step, observation=obs, decision=decision,
                   command=command, state=state)
-        return StepResult(obs, decision, actions, command, old_position, new_position, state,
-                          reached(new_position, self.area, self.spec.success_radius_units),
-                          self.area.contains(new_position))
+        area = self.area
+        return StepResult(obs, decision, actions, command, obs.position, new_position, state,
+                          reached(new_position, area, self.spec.success_radius_units),
+                          area.contains(new_position))
 
-    def _decide(self, step: int, obs: Observation, ids: np.ndarray, sel: slice | np.ndarray,
+    def _decide(self, step: int, obs: Observation, ids: np.ndarray,
                 full: bool) -> tuple[Decision, np.ndarray]:
         """encode → retrieve → decide every decision period; in between, the held actions."""
+        # While every robot is active, index with a slice: cheaper than the fancy index `ids`.
+        sel: slice | np.ndarray = slice(None) if full else ids
         if step % self.period == 0:
             encoded = self.encoder.encode(obs)
             retrieved = self.retriever.retrieve(encoded)
