@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from oslkit.types import RobotState
-from oslkit_plugins.arena_sensors import MQ3Config, MQ3Sensor, WindSonicAnemometer, WindSonicConfig
+from oslkit_plugins.turtlebot3.sensor_models import MQ3Config, MQ3Sensor, WindSonicAnemometer, WindSonicConfig
 
 
 def _state(n: int, heading: float = 0.0, x: float = 300.0) -> RobotState:

@@ -7,7 +7,7 @@ import pytest
 
 from oslkit.types import Command
 from oslkit_plugins.kinematic import KinematicActuator
-from oslkit_plugins.unicycle import UnicycleActuator, UnicycleConfig, wrap_angle
+from oslkit_plugins.turtlebot3.unicycle import UnicycleActuator, UnicycleConfig, wrap_angle
 
 
 def test_turns_at_most_max_rate_per_step(build, stub_plume):

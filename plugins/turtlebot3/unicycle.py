@@ -30,7 +30,6 @@ from enum import Enum
 
 import numpy as np
 
-from oslkit import hookimpl
 from oslkit.interfaces import Actuator
 from oslkit.types import Command, RobotState
 
@@ -150,8 +149,3 @@ class UnicycleActuator(Actuator):
         for _ in range(steps):
             xy, theta, _ = self._integrate(xy, theta, phi, speed)
         return RobotState(xy, theta)
-
-
-@hookimpl
-def register_actuators(register):
-    register("unicycle", UnicycleActuator)

@@ -1,4 +1,4 @@
-"""The real robot's sensors, simulated: ``mq3`` (alcohol gas sensor) and ``windsonic`` (anemometer).
+"""The robot's sensors, simulated: ``mq3`` (alcohol gas sensor) and ``windsonic`` (anemometer).
 
 The paper's Turtlebot3 carried an MQ-3 metal-oxide alcohol sensor and a Gill WindSonic
 ultrasonic anemometer. These sensors read the configured plume source (in the arena: the
@@ -34,11 +34,10 @@ from typing import Optional
 
 import numpy as np
 
-from oslkit import hookimpl
 from oslkit.interfaces import PlumeSource, Sensor
 from oslkit.types import RobotState
 
-from .sensors import Anemometer, AnemometerConfig
+from oslkit_plugins.sensors import Anemometer, AnemometerConfig
 
 __all__ = ["MQ3Config", "MQ3Sensor", "WindSonicAnemometer", "WindSonicConfig", "lag_factor"]
 
@@ -209,9 +208,3 @@ class WindSonicAnemometer(Anemometer):
             sensor_from = np.where(calm, np.nan, sensor_from)
         return {"wind_u": u, "wind_v": v, "wind_speed_mps": speed,
                 "wind_direction_sensor_deg": sensor_from}
-
-
-@hookimpl
-def register_sensors(register):
-    register("mq3", MQ3Sensor)
-    register("windsonic", WindSonicAnemometer)
