@@ -289,6 +289,14 @@ class Platform(Component):
     def time_s(self, step: int) -> float:
         """The time of lockstep step ``step`` since the episode started, in seconds."""
 
+    def now_s(self) -> float:
+        """The run's clock now, in seconds (for the age of a sensor reading): the robot's clock
+        on a robot platform (the ROS clock, ``/clock`` under ``use_sim_time``); a monotonic
+        wall clock by default."""
+        import time
+
+        return time.monotonic()
+
     def wait_for_step(self, step: int) -> None:
         """Block until step ``step`` may start (real time); the simulation never waits."""
 

@@ -6,19 +6,32 @@ baseline, response lag, noise, calm threshold, apparent wind) — next to what t
 devices, so the simulated and the real robot share their maths:
 
 * :mod:`.unicycle`: the actuator model and its heading controller;
-* :mod:`.sensor_models`: the simulated MQ-3 and WindSonic.
+* :mod:`.sensor_models`: the simulated MQ-3 and WindSonic;
+* :mod:`.frames`: the maths both the models and the real sensors use (sensor ↔ arena frame,
+  apparent wind, counts → concentration);
+* :mod:`.protocols`: the devices' serial protocols (standard library only, Python ≥ 3.8: shared
+  with the robot-side node);
+* :mod:`.serial_sensors`: ``mq3_serial`` and ``windsonic_serial``, the real sensors on serial
+  ports (bench mode), over :mod:`.serial_link`;
+* :mod:`.ros`: the ROS transport and the ``ros1`` platform (rospy imported when it is built);
+* :mod:`.cli`: ``python -m oslkit hardware …`` (``calibrate-mq3``, ``log``); the MQ-3
+  calibration file is :mod:`.calibration`.
 
-The arena it drives in is ``+setup=arena`` (``conf/setup/arena.yaml``, docs/arena.md).
+The arena it drives in is ``+setup=arena`` (``conf/setup/arena.yaml``, docs/arena.md); the
+hardware (sketch, udev rules, wiring) is in ``hardware/`` and docs/hardware.md.
 """
 
 from __future__ import annotations
 
 from oslkit import hookimpl
 
+from .ros.platform import Ros1Platform
 from .sensor_models import MQ3Sensor, WindSonicAnemometer
+from .serial_sensors import MQ3SerialSensor, WindSonicSerialSensor
 from .unicycle import UnicycleActuator
 
-__all__ = ["MQ3Sensor", "UnicycleActuator", "WindSonicAnemometer"]
+__all__ = ["MQ3SerialSensor", "MQ3Sensor", "Ros1Platform", "UnicycleActuator",
+           "WindSonicAnemometer", "WindSonicSerialSensor"]
 
 
 @hookimpl
@@ -30,3 +43,22 @@ def register_actuators(register):
 def register_sensors(register):
     register("mq3", MQ3Sensor)
     register("windsonic", WindSonicAnemometer)
+    register("mq3_serial", MQ3SerialSensor)
+    register("windsonic_serial", WindSonicSerialSensor)
+
+
+@hookimpl
+def register_platforms(register):
+    register("ros1", Ros1Platform)
+
+
+def _hardware_command(argv: list[str]) -> int:
+    from .cli import main  # argparse and pyserial only when the command runs
+
+    return main(argv)
+
+
+@hookimpl
+def register_commands(register):
+    register("hardware", _hardware_command,
+             "the robot's sensors on serial ports: calibrate the MQ-3, log readings")

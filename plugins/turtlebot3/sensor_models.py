@@ -25,6 +25,10 @@ in ``docs/arena.md``.
     measures in the robot's frame; its direction is rotated by the robot's heading), plus
     ``wind_direction_sensor_deg``: the direction the wind comes *from*, clockwise from the
     robot's forward axis, as the instrument itself reports it.
+
+The conversions between the instrument's frame and the arena's, the robot's own motion and the
+counts-to-concentration scale are :mod:`.frames`, which the real serial sensors
+(:mod:`.serial_sensors`) use too.
 """
 
 from __future__ import annotations
@@ -38,6 +42,9 @@ from oslkit.interfaces import PlumeSource, Sensor
 from oslkit.types import RobotState
 
 from oslkit_plugins.sensors import Anemometer, AnemometerConfig
+
+from .frames import (VelocityEstimator, apparent_wind, counts_to_concentration, sensor_from_deg,
+                     world_wind_from_sensor)
 
 __all__ = ["MQ3Config", "MQ3Sensor", "WindSonicAnemometer", "WindSonicConfig", "lag_factor"]
 
@@ -125,9 +132,8 @@ class MQ3Sensor(Sensor):
         if c.noise_std_counts > 0:
             raw = raw + self.rng.normal(0.0, c.noise_std_counts, len(raw))
         counts = np.clip(np.rint(raw), 0, c.adc_max_counts)
-        above = np.maximum(counts - c.baseline_counts, 0.0)
-        return {"gas_adc_counts": counts, "concentration": above,
-                "concentration_norm": np.clip(above / self.full_scale_counts, 0.0, 1.0)}
+        above, norm = counts_to_concentration(counts, c.baseline_counts, self.full_scale_counts)
+        return {"gas_adc_counts": counts, "concentration": above, "concentration_norm": norm}
 
 
 @dataclass
@@ -166,27 +172,16 @@ class WindSonicAnemometer(Anemometer):
 
     def __init__(self, config: WindSonicConfig, context) -> None:
         super().__init__(config, context)
-        self.dt_s = context.dt_s
-        self.unit_m = context.world.area.unit_m
-        self._last = np.zeros((0, 2))
+        self._velocity = VelocityEstimator(context.dt_s, context.world.area.unit_m)
 
     def reset(self, batch_size: int) -> None:
-        self._last = np.full((batch_size, 2), np.nan)  # no previous position: at rest
-
-    def _robot_velocity(self, state: RobotState, agent_ids: np.ndarray) -> np.ndarray:
-        """(B, 2) m/s: the robot's displacement since its last reading over dt (0 at first)."""
-        if len(self._last) <= (int(np.max(agent_ids)) if len(agent_ids) else -1):
-            self.reset(int(np.max(agent_ids)) + 1)
-        last = self._last[agent_ids]
-        self._last[agent_ids] = state.position
-        vel = (state.position - last) * (self.unit_m / self.dt_s)
-        return np.where(np.isnan(vel), 0.0, vel)
+        self._velocity.reset(batch_size)
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
         c = self.config
         uv = self.plume.wind(state.position, step)
         if c.apparent_wind:
-            uv = uv - self._robot_velocity(state, agent_ids)
+            uv = apparent_wind(uv, self._velocity(state.position, agent_ids))
         n = len(uv)
         speed = np.hypot(uv[:, 0], uv[:, 1])
         angle = np.arctan2(uv[:, 1], uv[:, 0])  # toward, world frame
@@ -197,11 +192,10 @@ class WindSonicAnemometer(Anemometer):
             angle = angle + np.deg2rad(self.rng.normal(0.0, c.direction_noise_deg, n))
         # The instrument reports, in its own frame (N marker = robot forward), the direction the
         # wind comes FROM, clockwise, in whole degrees; the world-frame wind is rebuilt from it.
-        sensor_from = np.rad2deg(state.heading_rad - angle) + 180.0
+        sensor_from = sensor_from_deg(angle, state.heading_rad)
         sensor_from = _quantise(sensor_from % 360.0, c.direction_resolution_deg) % 360.0
         speed = _quantise(speed, c.speed_resolution_mps)
-        toward = state.heading_rad - np.deg2rad(sensor_from - 180.0)
-        u, v = speed * np.cos(toward), speed * np.sin(toward)
+        u, v = world_wind_from_sensor(speed, sensor_from, state.heading_rad)
         calm = speed < c.min_speed_mps
         if np.any(calm):
             u, v = np.where(calm, np.nan, u), np.where(calm, np.nan, v)
