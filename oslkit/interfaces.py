@@ -402,6 +402,11 @@ class Actuator(Component):
     def state(self) -> RobotState:
         """The current state of the whole batch."""
 
+    def stop(self) -> None:
+        """Bring every robot to rest now (a zero velocity command). Called on every way out of
+        a run — its end, Ctrl-C, an error anywhere — before the platform disconnects; the
+        simulation has nothing to stop."""
+
     def predict(self, state: RobotState, command: Command, steps: int = 1) -> RobotState:
         """Where robots at ``state`` (n robots) would be after ``steps`` steps of ``command``,
         without moving anything (a policy's motion model asks this). The default is the

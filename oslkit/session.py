@@ -225,10 +225,13 @@ class Session:
         interrupted = False
         try:
             with pipeline.platform:  # connected for the run, disconnected on every path
-                hook.on_run_start(run=info)
-                for lo in range(0, len(ids), size):
-                    chunk = ids[lo: lo + size]
-                    run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
+                try:
+                    hook.on_run_start(run=info)
+                    for lo in range(0, len(ids), size):
+                        chunk = ids[lo: lo + size]
+                        run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
+                finally:  # robots at rest before the connection goes, whatever happened
+                    pipeline.actuator.stop()
         except BaseException:  # Ctrl-C, or a component that gave up (a failed service)
             interrupted = True
             raise

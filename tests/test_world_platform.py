@@ -181,3 +181,31 @@ def test_a_cycle_of_requirements_is_one_clear_error():
     with pytest.raises(ValueError, match="cycle: world → platform → world"):
         build_order(slots, {"world": ("platform",), "platform": ("world",)})
     assert build_order(slots, {"world": ("platform",)}) == ["platform", "world"]
+
+
+def test_the_actuator_stops_the_robots_before_the_platform_disconnects(fake_plugin, cache_dir):
+    """On every way out of a run — here a failure mid-run — the session stops the robots while
+    the connection is still open (a real robot would keep its last velocity otherwise)."""
+    from oslkit_plugins.kinematic import KinematicActuator
+
+    class StoppingActuator(KinematicActuator):
+        def stop(self):
+            RecordingPlatform.events.append("stop robots")
+
+    class Boom:
+        @hookimpl
+        def on_step_end(self, step, observation, decision, command, state):
+            if step == 1:
+                raise RuntimeError("the LLM server went away")
+
+    RecordingPlatform.events = []
+    pm = make_plugin_manager(plugins=[fake_plugin("test_stopping", {
+        "platform": {"recording": RecordingPlatform}, "actuator": {"stopping": StoppingActuator}}),
+        Boom()])
+    cfg = compose([f"cache_dir={cache_dir}", "output.progress=false", "platform=recording",
+                   "actuator=stopping", "episode.trials=1"], pm=pm)
+    with Session(cfg, pm=pm) as session:
+        with pytest.raises(RuntimeError, match="went away"):
+            session.run_trials()
+    events = RecordingPlatform.events
+    assert events[-2:] == ["stop robots", "disconnect"]

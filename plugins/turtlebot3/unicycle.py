@@ -33,7 +33,8 @@ import numpy as np
 from oslkit.interfaces import Actuator
 from oslkit.types import Command, RobotState
 
-__all__ = ["TurnSpeed", "UnicycleActuator", "UnicycleConfig", "wrap_angle"]
+__all__ = ["TurnSpeed", "UnicycleActuator", "UnicycleConfig", "arc_step", "forward_speed",
+           "heading_rate", "integrate_unicycle", "wrap_angle"]
 
 
 class TurnSpeed(str, Enum):
@@ -74,6 +75,53 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
+def heading_rate(err: np.ndarray, h: float, *, gain_per_s: float,
+                 max_angular_speed_radps: float) -> np.ndarray:
+    """The heading controller's turn rate ω (rad/s) for heading errors ``err`` (rad) over a
+    sub-step of ``h`` s: ω = sign(e) · min(k·|e|, ω_max, |e| / h) (never overshoots in h)."""
+    mag = np.minimum(np.minimum(gain_per_s * np.abs(err), max_angular_speed_radps),
+                     np.abs(err) / h)
+    return np.sign(err) * mag
+
+
+def forward_speed(v: np.ndarray, err: np.ndarray, turn_speed: TurnSpeed) -> np.ndarray:
+    """The linear speed while turning: ``v`` itself (``constant``), or v · max(cos e, 0)
+    (``cosine``: slower while the heading is far off, on the spot beyond 90°)."""
+    return v * np.maximum(np.cos(err), 0.0) if turn_speed == TurnSpeed.cosine else v
+
+
+def arc_step(x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray,
+             omega: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, y, θ) after ``h`` s at constant (v, ω), integrated exactly (the chord of the arc);
+    ``x``/``y`` are updated in place and returned."""
+    half = 0.5 * omega * h
+    chord = v * h * np.sinc(half / np.pi)  # np.sinc(x) = sin(πx)/(πx)
+    mid = theta + half
+    x += chord * np.cos(mid)
+    y += chord * np.sin(mid)
+    return x, y, theta + omega * h
+
+
+def integrate_unicycle(xy: np.ndarray, theta: np.ndarray, phi: np.ndarray, speed_mps: np.ndarray,
+                       config: UnicycleConfig, *, dt_s: float,
+                       unit_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(new xy (n, 2), new heading (n,), last ω (n,)) after one control step of ``dt_s``:
+    the heading controller toward ``phi`` in ``config.substeps`` sub-steps, positions in map
+    units of ``unit_m`` m."""
+    c = config
+    h = dt_s / c.substeps
+    v = np.clip(speed_mps, -c.max_linear_speed_mps, c.max_linear_speed_mps) / unit_m
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    theta = theta.copy()
+    omega = np.zeros_like(theta)
+    for _ in range(c.substeps):  # a fixed few sub-steps, each vectorised over robots
+        err = wrap_angle(phi - theta)
+        omega = heading_rate(err, h, gain_per_s=c.heading_gain_per_s,
+                             max_angular_speed_radps=c.max_angular_speed_radps)
+        x, y, theta = arc_step(x, y, theta, forward_speed(v, err, c.turn_speed), omega, h)
+    return np.stack([x, y], axis=1), wrap_angle(theta), omega
+
+
 class UnicycleActuator(Actuator):
     """A batch of unicycles: heading controlled toward the commanded φ at ≤ ω_max, moving on arcs."""
 
@@ -97,25 +145,8 @@ class UnicycleActuator(Actuator):
     def _integrate(self, xy: np.ndarray, theta: np.ndarray, phi: np.ndarray,
                    speed_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(new xy (n, 2), new heading (n,), last ω (n,)) after one control step."""
-        c = self.config
-        h = self.dt_s / c.substeps
-        v = np.clip(speed_mps, -c.max_linear_speed_mps, c.max_linear_speed_mps) / self.unit_m
-        x, y = xy[:, 0].copy(), xy[:, 1].copy()
-        theta = theta.copy()
-        omega = np.zeros_like(theta)
-        for _ in range(c.substeps):  # a fixed few sub-steps, each vectorised over robots
-            err = wrap_angle(phi - theta)
-            mag = np.minimum(np.minimum(c.heading_gain_per_s * np.abs(err),
-                                        c.max_angular_speed_radps), np.abs(err) / h)
-            omega = np.sign(err) * mag
-            vs = v * np.maximum(np.cos(err), 0.0) if c.turn_speed == TurnSpeed.cosine else v
-            half = 0.5 * omega * h
-            chord = vs * h * np.sinc(half / np.pi)  # np.sinc(x) = sin(πx)/(πx)
-            mid = theta + half
-            x += chord * np.cos(mid)
-            y += chord * np.sin(mid)
-            theta = theta + omega * h
-        return np.stack([x, y], axis=1), wrap_angle(theta), omega
+        return integrate_unicycle(xy, theta, phi, speed_mps, self.config, dt_s=self.dt_s,
+                                  unit_m=self.unit_m)
 
     def apply(self, command: Command, agent_ids: np.ndarray) -> RobotState:
         # New arrays every step: observations and observers keep references to earlier states.

@@ -1,0 +1,287 @@
+"""The ``turtlebot3`` actuator over a real rosmaster, driving a simulated Turtlebot3 node.
+
+The simulated robot (sim_turtlebot.py, a subprocess) integrates ``/cmd_vel`` and publishes
+``/odom`` at 30 Hz; it reports every Twist it receives on stdout, so each test asserts what
+reached ``/cmd_vel``. Each test uses a namespace of its own, so a robot of an earlier test
+cannot answer.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import queue
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+import pytest
+
+from oslkit.errors import ConfigError
+from oslkit.interfaces import BuildContext
+from oslkit.types import Command, RobotState
+from oslkit_plugins.turtlebot3.ros_actuator import (OdometryStaleError, Turtlebot3Actuator,
+                                                    Turtlebot3Config)
+from oslkit_plugins.turtlebot3.unicycle import UnicycleActuator, UnicycleConfig
+from oslkit_plugins.world import MapConfig, MapWorld, SimPlatform
+
+SIM = Path(__file__).with_name("sim_turtlebot.py")
+DT_S = 0.5
+_ns = itertools.count()
+
+
+def arena_world() -> MapWorld:
+    ctx = BuildContext(slot="world", rng=np.random.default_rng(0), dt_s=DT_S)
+    return MapWorld(MapConfig(x_max=820, y_min=-165, y_max=165, source_x=60, source_y=0), ctx)
+
+
+class SimRobot:
+    """The simulated Turtlebot3 subprocess and what it said (Twists received, in order)."""
+
+    def __init__(self, proc: subprocess.Popen, ns: str) -> None:
+        self.proc, self.ns = proc, ns
+        self.twists: list[dict] = []
+        self.events: queue.Queue[dict] = queue.Queue()
+        self.ready = threading.Event()
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            line = line.strip()
+            if line == "READY":
+                self.ready.set()
+            elif line.startswith("{"):
+                msg = json.loads(line)
+                if "v" in msg:
+                    self.twists.append(msg)
+                else:
+                    self.events.put(msg)
+
+    def send(self, line: str) -> dict:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return self.events.get(timeout=10)
+
+
+def wait_until(condition: Callable[[], bool], timeout: float = 15.0, what: str = "it") -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.01)
+
+
+@pytest.fixture
+def sim_robot(ros_master) -> Iterator[Callable[..., SimRobot]]:
+    """``sim_robot(*args)`` → a running simulated Turtlebot3 in a namespace of its own."""
+    robots: list[SimRobot] = []
+
+    def _start(*args: str) -> SimRobot:
+        ns = f"t{next(_ns)}"
+        env = ros_master.env()
+        env["PYTHONUNBUFFERED"] = "1"
+        proc = subprocess.Popen([sys.executable, str(SIM), "--ns", ns, *args], env=env,
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, bufsize=1)
+        robot = SimRobot(proc, ns)
+        robots.append(robot)
+        if not robot.ready.wait(30):
+            proc.kill()
+            raise AssertionError(f"the simulated robot did not start: {proc.communicate()[1]}")
+        return robot
+
+    yield _start
+    for robot in robots:
+        if robot.proc.poll() is None:
+            robot.proc.terminate()
+        try:
+            robot.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            robot.proc.kill()
+            robot.proc.communicate()
+
+
+@pytest.fixture
+def build_actuator(ros_master) -> Iterator[Callable[..., Turtlebot3Actuator]]:
+    """``build_actuator(ns, **settings)`` → a turtlebot3 actuator on a ros1 platform (wall
+    clock) on the test master; closed on teardown."""
+    from oslkit_plugins.turtlebot3.ros import Ros1Platform, Ros1PlatformConfig
+
+    built: list[Turtlebot3Actuator] = []
+    platform = Ros1Platform(Ros1PlatformConfig(master_uri=ros_master.uri, ros_ip="127.0.0.1",
+                                               node_name="oslkit_test", use_sim_time=False),
+                            BuildContext(slot="platform", rng=np.random.default_rng(0),
+                                         dt_s=DT_S))
+    platform.connect()
+
+    def _build(ns: str, **settings) -> Turtlebot3Actuator:
+        ctx = BuildContext(slot="actuator", rng=np.random.default_rng(0), dt_s=DT_S,
+                           components={"world": arena_world(), "platform": platform})
+        act = Turtlebot3Actuator(Turtlebot3Config(robots=[ns], **settings), ctx)
+        built.append(act)
+        return act
+
+    yield _build
+    for act in built:
+        act.close()
+
+
+def one(heading: float, speed: float) -> Command:
+    return Command(np.array([heading]), np.array([speed]))
+
+
+def last_is_zero(robot: SimRobot) -> bool:
+    return bool(robot.twists) and robot.twists[-1]["v"] == 0.0 and robot.twists[-1]["w"] == 0.0
+
+
+# ------------------------------------------------------------------ without ROS
+def test_limits_beyond_the_burgers_are_rejected():
+    with pytest.raises(ValueError, match="0.22"):
+        Turtlebot3Config(max_linear_speed_mps=0.3)
+    with pytest.raises(ValueError, match="2.84"):
+        Turtlebot3Config(max_angular_speed_radps=3.0)
+    with pytest.raises(ValueError, match="pose_type"):
+        Turtlebot3Config(pose_type="geometry_msgs/Twist")
+
+
+def test_needs_the_ros1_platform():
+    ctx0 = BuildContext(slot="platform", rng=np.random.default_rng(0), dt_s=DT_S)
+    ctx = BuildContext(slot="actuator", rng=np.random.default_rng(0), dt_s=DT_S,
+                       components={"world": arena_world(), "platform": SimPlatform(None, ctx0)})
+    with pytest.raises(ConfigError, match="needs platform=ros1"):
+        Turtlebot3Actuator(Turtlebot3Config(), ctx)
+
+
+def test_predict_is_the_unicycles_controller():
+    """predict() runs unicycle's maths, at the actuator's control rate."""
+    class Fake:
+        transport = object()
+
+    world = arena_world()
+    ctx = BuildContext(slot="actuator", rng=np.random.default_rng(0), dt_s=DT_S,
+                       components={"world": world, "platform": Fake()})
+    act = Turtlebot3Actuator(Turtlebot3Config(control_rate_hz=10.0), ctx)
+    uni = UnicycleActuator(UnicycleConfig(substeps=5), ctx)
+    state = RobotState(np.array([[100.0, 0.0], [200.0, 50.0]]), np.array([0.0, 2.0]))
+    cmd = Command(np.array([1.5, -2.0]), np.array([0.1, 0.08]))
+    a, b = act.predict(state, cmd, steps=4), uni.predict(state, cmd, steps=4)
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.heading_rad, b.heading_rad)
+
+
+# ------------------------------------------------------------------ over a real master
+def test_turns_toward_the_commanded_heading_within_the_turn_limit(sim_robot, build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns)
+    s0 = act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    assert np.allclose(s0.position, [[100.0, 0.0]]) and np.allclose(s0.heading_rad, 0.0)
+    t0 = time.monotonic()
+    headings = [0.0]
+    for _ in range(4):
+        s = act.apply(one(math.pi / 2, 0.1), np.array([0]))
+        headings.append(float(s.heading_rad[0]))
+    elapsed = time.monotonic() - t0
+    assert all(b >= a - 1e-3 for a, b in zip(headings, headings[1:])), headings  # toward +π/2
+    assert 0.3 < headings[-1] <= 0.3 * elapsed + 0.05  # turning, at ≤ 0.3 rad/s
+    assert s.position[0, 0] > 100.0 + 5 and s.position[0, 1] > 0.5  # moving on an arc, to +y
+
+
+def test_state_follows_odometry_in_arena_coordinates(sim_robot, build_actuator, ros_transport):
+    """The robot's odometry starts at (1, 2) m facing +y; the trial says it stands at
+    (300, -50) cm facing +x: driving straight ahead moves it along +x in the arena."""
+    robot = sim_robot("--pose", "1.0", "2.0", str(math.pi / 2))
+    odom: list = []
+    sub = ros_transport.subscribe(f"/{robot.ns}/odom", "nav_msgs/Odometry", odom.append)
+    act = build_actuator(robot.ns)
+    act.reset(np.array([[300.0, -50.0]]), np.array([0.0]))
+    for _ in range(3):
+        act.apply(one(0.0, 0.2), np.array([0]))
+    act.stop_robots()
+    wait_until(lambda: last_is_zero(robot), what="the zero Twist")
+    time.sleep(0.2)  # odometry of the stopped robot
+    n = len(odom)
+    wait_until(lambda: len(odom) > n + 3, what="odometry")
+    p = odom[-1].pose.pose
+    sub.close()
+    dx_m, dy_m = p.position.x - 1.0, p.position.y - 2.0
+    assert dy_m > 0.2 and abs(dx_m) < 0.01  # in the odometry frame it drove along +y
+    state = act.state
+    assert state.position[0] == pytest.approx([300.0 + dy_m * 100, -50.0 - dx_m * 100], abs=0.5)
+    assert state.heading_rad[0] == pytest.approx(0.0, abs=0.01)
+
+
+def test_twist_never_exceeds_the_limits(sim_robot, build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns, max_angular_speed_radps=0.3, heading_gain_per_s=50.0)
+    act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    for heading in (math.pi - 0.01, -2.0, 2.5):
+        act.apply(one(heading, 5.0), np.array([0]))  # far too fast, far off
+    wait_until(lambda: len(robot.twists) >= 15, what="the Twists")
+    assert max(abs(t["v"]) for t in robot.twists) == pytest.approx(0.22)
+    assert max(abs(t["w"]) for t in robot.twists) == pytest.approx(0.3)
+
+
+def test_stale_odometry_stops_the_robot_within_the_watchdog_age(sim_robot, build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns, odom_max_age_s=0.5)
+    act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    act.apply(one(0.5, 0.1), np.array([0]))
+    off = {}
+    threading.Timer(0.2, lambda: off.update(robot.send("odom off"), t=time.monotonic())).start()
+    with pytest.raises(OdometryStaleError, match="0.5"):
+        for _ in range(40):
+            act.apply(one(0.5, 0.1), np.array([0]))
+    stopped = time.monotonic()
+    assert off and stopped - off["t"] < 0.5 + 0.3
+    wait_until(lambda: last_is_zero(robot), what="a zero Twist")
+    time.sleep(0.3)
+    assert last_is_zero(robot)
+
+
+def test_close_mid_run_leaves_a_zero_twist_last(sim_robot, build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns)
+    act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    act.apply(one(0.0, 0.1), np.array([0]))
+    act.close()
+    wait_until(lambda: last_is_zero(robot), what="a zero Twist")
+    n = len(robot.twists)
+    time.sleep(0.6)
+    assert len(robot.twists) == n and last_is_zero(robot)
+
+
+def test_an_exception_mid_step_leaves_a_zero_twist_last(sim_robot, build_actuator, monkeypatch):
+    robot = sim_robot()
+    act = build_actuator(robot.ns)
+    act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    calls = itertools.count()
+    real = act.transport.sleep_until
+
+    def interrupted(t_s: float, **kw) -> None:
+        if next(calls) == 2:
+            raise KeyboardInterrupt
+        real(t_s, **kw)
+
+    monkeypatch.setattr(act.transport, "sleep_until", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        act.apply(one(1.0, 0.1), np.array([0]))
+    wait_until(lambda: last_is_zero(robot), what="a zero Twist")
+    assert any(t["v"] > 0 for t in robot.twists)  # it had been moving
+    n = len(robot.twists)
+    time.sleep(0.6)
+    assert last_is_zero(robot) and all(t["v"] == 0 for t in robot.twists[n - 1:])
+
+
+def test_no_command_for_a_while_stops_the_robot(sim_robot, build_actuator):
+    """After the last step of an episode (or while the loop is busy) the base would keep its
+    last velocity: the watchdog sends a zero Twist after command_timeout_s."""
+    robot = sim_robot()
+    act = build_actuator(robot.ns, command_timeout_s=0.3)
+    act.reset(np.array([[100.0, 0.0]]), np.array([0.0]))
+    act.apply(one(0.0, 0.1), np.array([0]))
+    done = time.monotonic()
+    wait_until(lambda: last_is_zero(robot), timeout=5, what="a zero Twist")
+    assert time.monotonic() - done < 0.3 + 0.3
