@@ -26,17 +26,21 @@ from __future__ import annotations
 from oslkit import hookimpl
 
 from .ros.platform import Ros1Platform
+from .ros_actuator import Turtlebot3Actuator
+from .ros_sensors import MQ3RosSensor, WindSonicRosSensor
 from .sensor_models import MQ3Sensor, WindSonicAnemometer
 from .serial_sensors import MQ3SerialSensor, WindSonicSerialSensor
 from .unicycle import UnicycleActuator
 
-__all__ = ["MQ3SerialSensor", "MQ3Sensor", "Ros1Platform", "UnicycleActuator",
-           "WindSonicAnemometer", "WindSonicSerialSensor"]
+__all__ = ["MQ3RosSensor", "MQ3Sensor", "MQ3SerialSensor", "Ros1Platform", "Turtlebot3Actuator",
+           "UnicycleActuator", "WindSonicAnemometer", "WindSonicRosSensor",
+           "WindSonicSerialSensor"]
 
 
 @hookimpl
 def register_actuators(register):
     register("unicycle", UnicycleActuator)
+    register("turtlebot3", Turtlebot3Actuator)
 
 
 @hookimpl
@@ -45,6 +49,8 @@ def register_sensors(register):
     register("windsonic", WindSonicAnemometer)
     register("mq3_serial", MQ3SerialSensor)
     register("windsonic_serial", WindSonicSerialSensor)
+    register("mq3_ros", MQ3RosSensor)
+    register("windsonic_ros", WindSonicRosSensor)
 
 
 @hookimpl

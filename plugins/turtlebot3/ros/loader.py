@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 #: the Debian bookworm packages oslkit's ROS 1 bridge uses (docs/ros.md)
 APT_PACKAGES = ("python3-rospy", "python3-rosmaster", "python3-roslaunch", "rosout",
                 "python3-geometry-msgs", "python3-nav-msgs", "python3-std-msgs",
-                "python3-rosgraph-msgs")
+                "python3-rosgraph-msgs", "python3-diagnostic-msgs")
 APT_INSTALL = "apt-get install " + " ".join(APT_PACKAGES)
 
 #: where the ROS 1 Python packages live when they are not importable already: Debian's

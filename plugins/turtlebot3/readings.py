@@ -1,0 +1,216 @@
+"""What the real MQ-3 and WindSonic sensors share, whatever brings their readings in.
+
+``mq3_serial``/``windsonic_serial`` (:mod:`.serial_sensors`, a serial port read here) and
+``mq3_ros``/``windsonic_ros`` (:mod:`.ros_sensors`, topics from the robot-side node) differ only
+in where the latest reading comes from. Everything else is here, once:
+
+* :class:`LatestReadingSensor`: the run's clock (the platform's ``now_s()``, else the monotonic
+  wall clock), the age of the latest reading and its stale flag (logged once per stale spell);
+* :class:`MQ3Reading`: counts → ``concentration`` through the calibration file, and the gas
+  channels;
+* :class:`WindSonicReading`: the instrument's frame → the arena's, with the robot's heading, the
+  mounting offset and its own motion removed (:mod:`.frames`), and the wind channels;
+* the config fields both sources of a device share (:class:`MQ3ReadingConfig`,
+  :class:`WindSonicReadingConfig`).
+
+A subclass provides :meth:`LatestReadingSensor._fetch` (the latest reading and the clock time
+it was taken, or ``(None, None)``) and :attr:`LatestReadingSensor.where` (for messages).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from oslkit.interfaces import Sensor
+from oslkit.types import RobotState
+
+from .calibration import read_calibration
+from .frames import VelocityEstimator, counts_to_concentration, true_wind, world_wind_from_sensor
+
+__all__ = ["LatestReadingSensor", "MQ3Reading", "MQ3ReadingConfig", "WindSonicReading",
+           "WindSonicReadingConfig"]
+
+log = logging.getLogger(__name__)
+
+
+def check_ages(config: Any) -> None:
+    """The age settings every real sensor has: ``max_age_s`` > 0, ``first_frame_timeout_s`` ≥ 0."""
+    if not config.max_age_s > 0:
+        raise ValueError(f"max_age_s must be > 0 s; got {config.max_age_s}")
+    if config.first_frame_timeout_s < 0:
+        raise ValueError(f"first_frame_timeout_s must be ≥ 0 s (0: do not wait); got "
+                         f"{config.first_frame_timeout_s}")
+
+
+@dataclass
+class MQ3ReadingConfig:
+    """How MQ-3 counts become a concentration, and how old a reading may be."""
+
+    #: the calibration file of `python -m oslkit hardware calibrate-mq3`; null: baseline_counts
+    calibration: Optional[str] = None
+    #: the clean-air reading (counts) when no calibration file is given
+    baseline_counts: float = 100.0
+    #: concentration_norm = concentration / this (the simulated mq3's span)
+    full_scale_counts: float = 600.0
+    #: a reading older than this (s) is flagged in gas_stale (the sketch sends 10 per second)
+    max_age_s: float = 0.5
+    #: wait this long for the first valid reading when the first batch starts; 0: do not wait
+    first_frame_timeout_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_ages(self)
+        if self.baseline_counts < 0:
+            raise ValueError(f"baseline_counts must be ≥ 0; got {self.baseline_counts}")
+        if not self.full_scale_counts > 0:
+            raise ValueError(f"full_scale_counts must be > 0; got {self.full_scale_counts}")
+
+
+@dataclass
+class WindSonicReadingConfig:
+    """How the WindSonic's reading is turned into the arena's frame, and how old it may be."""
+
+    #: the angle from the robot's forward axis to the WindSonic's North mark, clockwise seen
+    #: from above (0: the mark points forward; hardware/README.md)
+    mount_offset_deg: float = 0.0
+    #: add the robot's own velocity back to the measured (apparent) wind, so that wind_u,
+    #: wind_v are the air's velocity over the ground; off for a sensor that sits still on a
+    #: bench while a simulated robot moves
+    remove_robot_motion: bool = True
+    #: a reading older than this (s) is flagged in wind_stale; the default output is 1 Hz
+    #: (configure 4 Hz for a tighter age)
+    max_age_s: float = 1.5
+    first_frame_timeout_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_ages(self)
+        if not math.isfinite(self.mount_offset_deg):
+            raise ValueError(f"mount_offset_deg must be a finite angle; got {self.mount_offset_deg}")
+
+
+class LatestReadingSensor(Sensor):
+    """A real sensor that reports its device's latest reading with its age on the run's clock."""
+
+    #: the device in words, for messages ("MQ-3", "WindSonic")
+    device = ""
+    #: the registered name, for messages (``sensor@sensors.chemical=mq3_serial``)
+    option = ""
+    age_channel = ""
+
+    def __init__(self, config: Any, context) -> None:
+        super().__init__(config, context)
+        self.by = f"sensor@{context.slot}={self.option}"
+        # the run's clock: a robot platform's now_s() (its ROS clock), else the wall clock
+        try:
+            platform = context.platform
+        except LookupError:  # built on its own (unit tests)
+            platform = None
+        self.platform = platform
+        self.clock = platform.now_s if platform is not None else time.monotonic
+        self._stale = False
+
+    @property
+    def where(self) -> str:
+        """Where the readings come from, for messages (a port, a topic)."""
+        return ""
+
+    def _fetch(self) -> tuple[Any, Optional[float]]:
+        """The latest reading and the clock time it was taken; ``(None, None)`` before one."""
+        raise NotImplementedError
+
+    def _latest(self) -> tuple[Any, float]:
+        """The latest reading and its age (s; inf before the first), with the stale flag logged."""
+        frame, stamp = self._fetch()
+        age = math.inf if stamp is None else max(self.clock() - stamp, 0.0)
+        stale = age > self.config.max_age_s
+        if stale and not self._stale:
+            log.warning("%s on %s: the latest reading is %.2f s old (max_age_s %g); flagged in "
+                        "%s", self.device, self.where, age, self.config.max_age_s,
+                        self.age_channel.replace("_age_s", "_stale"))
+        self._stale = stale
+        return frame, age
+
+
+class MQ3Reading(LatestReadingSensor):
+    """MQ-3 counts → concentration through the calibration; the reading has ``adc_counts``.
+
+    Channels: ``gas_adc_counts`` (the latest raw reading), ``concentration`` (counts above the
+    baseline, ≥ 0, as the simulated ``mq3``), ``concentration_norm``, ``concentration_ppm``
+    (NaN without a calibrated gain), ``gas_age_s`` and ``gas_stale`` (1.0 when older than
+    ``max_age_s``).
+    """
+
+    channels = ("concentration", "concentration_norm", "gas_adc_counts", "concentration_ppm",
+                "gas_age_s", "gas_stale")
+    device = "MQ-3"
+    age_channel = "gas_age_s"
+
+    def __init__(self, config: Any, context) -> None:
+        super().__init__(config, context)
+        self.baseline_counts = config.baseline_counts
+        self.gain_counts_per_ppm: Optional[float] = None
+        if config.calibration:
+            cal = read_calibration(config.calibration)
+            self.baseline_counts = float(cal.baseline_counts)
+            self.gain_counts_per_ppm = cal.gain_counts_per_ppm
+            log.info("MQ-3 calibration %s: baseline %.1f counts, gain %s counts/ppm",
+                     config.calibration, self.baseline_counts, self.gain_counts_per_ppm)
+
+    def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
+        frame, age = self._latest()
+        n = len(agent_ids)
+        counts = np.full(n, np.nan if frame is None else float(frame.adc_counts))
+        above, norm = counts_to_concentration(counts, self.baseline_counts,
+                                              self.config.full_scale_counts)
+        gain = self.gain_counts_per_ppm
+        ppm = above / gain if gain else np.full(n, np.nan)
+        return {"gas_adc_counts": counts, "concentration": above, "concentration_norm": norm,
+                "concentration_ppm": ppm, "gas_age_s": np.full(n, age),
+                "gas_stale": np.full(n, float(age > self.config.max_age_s))}
+
+
+class WindSonicReading(LatestReadingSensor):
+    """The WindSonic's reading (``speed_mps``, ``direction_deg`` or None) in the arena's frame.
+
+    Channels: ``wind_u``, ``wind_v`` (world frame, m/s; NaN below the instrument's direction
+    threshold or before the first reading), ``wind_speed_mps`` (of wind_u, wind_v; the measured
+    speed when calm), ``wind_direction_sensor_deg`` (as the instrument sent it: from, clockwise
+    from its North mark; NaN when blank), ``wind_speed_sensor_mps``, ``wind_age_s``,
+    ``wind_stale``.
+    """
+
+    channels = ("wind_u", "wind_v", "wind_speed_mps", "wind_direction_sensor_deg",
+                "wind_speed_sensor_mps", "wind_age_s", "wind_stale")
+    device = "WindSonic"
+    age_channel = "wind_age_s"
+
+    def __init__(self, config: Any, context) -> None:
+        super().__init__(config, context)
+        self._velocity = VelocityEstimator(context.dt_s, context.world.area.unit_m)
+
+    def reset(self, batch_size: int) -> None:
+        super().reset(batch_size)
+        self._velocity.reset(batch_size)
+
+    def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
+        frame, age = self._latest()
+        n = len(agent_ids)
+        speed = np.full(n, np.nan if frame is None else frame.speed_mps)
+        known = frame is not None and frame.direction_deg is not None
+        from_deg = np.full(n, float(frame.direction_deg) if known else np.nan)
+        heading = np.broadcast_to(np.asarray(state.heading_rad, dtype=float), (n,))
+        u, v = world_wind_from_sensor(speed, from_deg, heading, self.config.mount_offset_deg)
+        velocity = self._velocity(np.asarray(state.position, dtype=float), agent_ids)
+        if self.config.remove_robot_motion and known:
+            uv = true_wind(np.stack([u, v], axis=1), velocity)
+            u, v = uv[:, 0], uv[:, 1]
+        world_speed = np.hypot(u, v) if known else speed
+        return {"wind_u": u, "wind_v": v, "wind_speed_mps": world_speed,
+                "wind_direction_sensor_deg": from_deg, "wind_speed_sensor_mps": speed,
+                "wind_age_s": np.full(n, age),
+                "wind_stale": np.full(n, float(age > self.config.max_age_s))}
