@@ -29,7 +29,9 @@ class PtyPair:
 
     def __init__(self, folder: Path, name: str) -> None:
         if shutil.which("socat") is None:
-            pytest.fail("socat is not installed: apt-get install socat (.ci/run does)")
+            # a system package, like ROS 1: skipped with the install command where it is
+            # missing, so the README's test command works on a bare machine; CI installs it
+            pytest.skip("socat is not installed: apt-get install socat (.ci/run does)")
         self.writer_path, self.port = folder / f"{name}-writer", folder / f"{name}-port"
         self.proc = subprocess.Popen(
             ["socat", "-d", "-d", f"pty,raw,echo=0,link={self.writer_path}",
