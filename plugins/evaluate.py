@@ -85,9 +85,10 @@ class EvaluateTask(Task):
         """Say what an unfinished run kept, and summarise it."""
         run, run_dir = session.run, session.run_dir
         done = len(getattr(session, "results", []))
-        where = f" in {run_dir}" if run_dir else ""
-        log.warning("%s: %d of %d trials had finished and are kept%s (trials.csv, steps.csv)",
-                    why, done, run.episode.trials, where)
+        files = "trials.csv, steps.csv" if run.output.records else "trials.csv"
+        where = f" in {run_dir} ({files})" if run_dir else ""
+        log.warning("%s: %d of %d trials had finished and are kept%s", why, done,
+                    run.episode.trials, where)
         if done and run_dir is not None:
             write_summary(summarize(session.results, run.experiment), run_dir)
 
