@@ -28,7 +28,6 @@ import argparse
 import logging
 import os
 import platform
-import statistics
 import sys
 import tempfile
 import time

@@ -12,7 +12,7 @@ import difflib
 import logging
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import hydra
 from hydra import compose as hydra_compose
@@ -25,7 +25,7 @@ from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, OmegaConfBas
                              ValidationError)
 
 from .config import component_config, store_configs
-from .errors import ConfigError, OslkitError
+from .errors import OslkitError
 from .plugins import PluginManager, make_plugin_manager
 from .registry import Registry
 from .searchpath import SEARCHPATH_KEY, ConfigDir, config_dirs, with_search_path

@@ -109,7 +109,7 @@ def _record_info(columns: dict[str, np.ndarray], counters: dict[str, np.ndarray]
 def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tuple[str, ...],
                    info_columns: Mapping[str, np.ndarray], trial_ids: np.ndarray,
                    outcomes: np.ndarray, distance_units: np.ndarray,
-                   counters: Mapping[str, np.ndarray], spec: EpisodeSpec,
+                   counters: Mapping[str, np.ndarray], spec: Any,
                    area: Any) -> list[TrialResult]:
     """The results of the robots ``ended_ids``, which all ended after ``n`` steps, with
     ``outcomes`` (codes into _OUTCOMES).

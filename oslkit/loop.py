@@ -21,7 +21,7 @@ from .interfaces import (Actuator, Encoder, LLMBackend, Platform, Policy, PlumeS
                          Sensor, World)
 from .kinds import component_kinds
 from .records import TrialResult
-from .stepper import REQUIRED_CHANNELS, ContractError, NoHooks, Stepper
+from .stepper import REQUIRED_CHANNELS, ContractError, NoHooks, Stepper, all_set, any_set
 
 __all__ = ["ContractError", "EpisodeSpec", "Pipeline", "REQUIRED_CHANNELS", "STEP_COLUMNS",
            "run_batch"]
@@ -99,7 +99,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         out = stepper.step(step, ids)
         book.record(step, ids, out)
         last = step + 1 >= spec.max_steps
-        if not last and not _any(out.success) and _all(out.inside):
+        if not last and not any_set(out.success) and all_set(out.inside):
             continue
         finished, ids = book.finish(step, ids, out, last)
         hook.on_episode_end(results=finished)
@@ -108,11 +108,3 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
             break
     return sorted(results, key=lambda r: r.trial)
 
-
-def _any(mask: np.ndarray) -> bool:
-    # count_nonzero is a direct C call, a third of the cost of ndarray.any() per step
-    return np.count_nonzero(mask) > 0
-
-
-def _all(mask: np.ndarray) -> bool:
-    return np.count_nonzero(mask) == len(mask)

@@ -9,7 +9,6 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from .interfaces import World  # noqa: E402
 from .records import TrialResult  # noqa: E402

@@ -59,9 +59,6 @@ class Session:
         self.validate()
 
     # ------------------------------------------------------------------ building
-    def _slot_kinds(self) -> list[tuple[str, Kind]]:
-        return slots((self.cfg.get("sensors") or {}).keys())
-
     def _node(self, slot: str) -> Any:
         return OmegaConf.select(self.cfg, slot) if "." in slot else self.cfg.get(slot)
 
@@ -70,7 +67,10 @@ class Session:
         chosen component ``requires`` is set, without building anything; fix the build order."""
         requires: dict[str, tuple[str, ...]] = {}
         self._classes: dict[str, type] = {}
-        for slot, row in self._slot_kinds():
+        slot_kinds = slots((self.cfg.get("sensors") or {}).keys())
+        #: the run's component slots and their kinds (sensors: one slot per key)
+        self._kinds: dict[str, Kind] = dict(slot_kinds)
+        for slot, row in slot_kinds:
             cls, _ = component_config(self._node(slot), row.name, slot, self.registry)
             self._classes[slot] = cls
             requires[slot] = tuple(getattr(cls, "requires", ()))
@@ -84,7 +84,7 @@ class Session:
         if self.cfg.get("task") is not None:
             component_config(self.cfg.task, "task", "task", self.registry)
         try:
-            self.build_order = build_order(self._slot_kinds(), requires)
+            self.build_order = build_order(slot_kinds, requires)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
@@ -100,11 +100,10 @@ class Session:
                               f"{' → '.join([*self._building, slot])}")
         if slot == "motion":
             return self.motion_model()
-        kinds = dict(self._slot_kinds())
-        if slot not in kinds:
+        if slot not in self._kinds:
             raise ConfigError(f"a component asked for {slot!r}, which is not a component slot "
-                              f"of this run ({', '.join(kinds)})")
-        return self.build(slot, kinds[slot].name, self._node(slot))
+                              f"of this run ({', '.join(self._kinds)})")
+        return self.build(slot, self._kinds[slot].name, self._node(slot))
 
     def build(self, slot: str, kind: str | None = None, node: Any = None) -> Component:
         """Build (once) the component configured at ``slot``."""
@@ -129,9 +128,8 @@ class Session:
     def pipeline(self) -> Pipeline:
         """The built pipeline (built on first use, in dependency order)."""
         if self._pipeline is None:
-            kinds = dict(self._slot_kinds())
             for slot in self.build_order:
-                self.build(slot, kinds[slot].name, self._node(slot))
+                self.build(slot, self._kinds[slot].name, self._node(slot))
             sensors = {slot.split(".", 1)[1]: c for slot, c in self._components.items()
                        if slot.startswith("sensors.")}
             provided = {ch for s in sensors.values() for ch in type(s).channels}

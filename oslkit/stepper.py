@@ -106,9 +106,14 @@ def check_decision(decision: Decision, n: int, policy: Any) -> np.ndarray:
     return actions
 
 
-def _any(mask: np.ndarray) -> bool:
-    # count_nonzero is a direct C call, a third of the cost of ndarray.any() per step
+def any_set(mask: np.ndarray) -> bool:
+    """``mask.any()``; count_nonzero is a direct C call, a third of its cost per step."""
     return np.count_nonzero(mask) > 0
+
+
+def all_set(mask: np.ndarray) -> bool:
+    """``mask.all()``, the same way."""
+    return np.count_nonzero(mask) == len(mask)
 
 
 def reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
@@ -119,7 +124,7 @@ def reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
     """
     dx = position[:, 0] - area.source_x
     near = np.abs(dx) <= radius
-    if not _any(near):
+    if not any_set(near):
         return near
     out = np.zeros_like(near)
     out[near] = np.hypot(dx[near], position[near, 1] - area.source_y) <= radius

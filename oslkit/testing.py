@@ -12,14 +12,14 @@ every installed component with its default config and checks it::
 from __future__ import annotations
 
 import asyncio
-from typing import Any, Callable, Iterable
+from typing import Any, Iterable
 
 import numpy as np
 from omegaconf import OmegaConf
 
 from .config import schema_for
 from .errors import ConfigError
-from .interfaces import (Actuator, Component, Encoder, LLMBackend, Platform, Policy, PlumeSource,
+from .interfaces import (Actuator, Encoder, LLMBackend, Platform, Policy, PlumeSource,
                          Retriever, Sensor, World)
 from .kinds import component_kinds
 from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observation, Retrieved,

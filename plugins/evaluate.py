@@ -99,7 +99,7 @@ FALLBACK_WARNING_SHARE = 0.2
 
 def _warn_if_mostly_fallback(summary) -> None:
     share = summary.fallback_share
-    if share == share and share > FALLBACK_WARNING_SHARE:  # NaN: the policy has no fallback
+    if not math.isnan(share) and share > FALLBACK_WARNING_SHARE:  # NaN: no fallback at all
         log.warning("%d of %d decisions (%.0f %%) were the policy's fallback action, not its own: "
                     "this row says more about the fallback than about the policy (see the "
                     "fallback and llm_error columns of trials.csv / decisions.jsonl)",

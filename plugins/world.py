@@ -20,18 +20,7 @@ from oslkit.errors import ConfigError
 from oslkit.interfaces import Platform, PlumeMapConfig, PlumeSource, PlumeSourceWorld, World
 from oslkit.types import SearchArea
 
-__all__ = ["MapWorld", "NonePlumeSource", "PlumeWorld", "SimPlatform"]
-
-
-@dataclass
-class PlumeWorldConfig:
-    """No settings: area, source, units and description are the plume source's."""
-
-
-class PlumeWorld(PlumeSourceWorld):
-    """The plume source's map: what every simulated run is judged on."""
-
-    Config = PlumeWorldConfig
+__all__ = ["MapWorld", "NonePlumeSource", "SimPlatform"]
 
 
 @dataclass
@@ -113,7 +102,7 @@ class NonePlumeSource(PlumeSource):
 
 @hookimpl
 def register_worlds(register):
-    register("plume", PlumeWorld)
+    register("plume", PlumeSourceWorld)  # the plume source's map: every simulated run
     register("map", MapWorld)
 
 

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from oslkit.app import compose
-from oslkit.errors import ConfigError
 from oslkit.hookspecs import hookimpl
 from oslkit.interfaces import Platform, Sensor
 from oslkit.plugins import make_plugin_manager

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oslkit.testing import make_observation
 from oslkit.types import Encoded, Experience, Observation, Retrieved
 from oslkit_plugins.llm.encoder import DEFAULT_HINT, ScenarioConfig, ScenarioEncoder
 from oslkit_plugins.llm.policy import KNNPolicy, KNNPolicyConfig, LLMPolicy, LLMPolicyConfig
