@@ -75,7 +75,8 @@ def _validate(cfg: DictConfig, registry: Registry, pm: PluginManager | None = No
     from .session import Session, check_start_positions
 
     with Session(cfg, run_dir=None, pm=pm, registry=registry) as session:
-        check_start_positions(session.run.episode.start, session.build("world").area)
+        check_start_positions(session.run.episode.start, session.build("world").area,
+                              session.run.episode.geofence_margin_m)
 
 
 # ----------------------------------------------------------------------------- errors

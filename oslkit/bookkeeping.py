@@ -25,7 +25,7 @@ STEP_COLUMNS = ("x", "y", "heading_rad", "concentration", "concentration_norm", 
                 "wind_v", "action", "command_heading_rad", "speed_mps")
 
 #: outcome codes of the bookkeeping (integer arrays are cheaper than object ones)
-_OUTCOMES = (Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT)
+_OUTCOMES = (Outcome.SUCCESS, Outcome.OUT_OF_BOUNDS, Outcome.TIMEOUT, Outcome.ABORTED)
 _SUCCESS, _OUT_OF_BOUNDS, _TIMEOUT = 0, 1, 2
 
 
@@ -69,6 +69,23 @@ class EpisodeBook:
                               self.trial_ids, outcomes, self.distance_units, self.counters,
                               self.spec, self.area), active
 
+    def abort(self, step: int, ids: np.ndarray, aborted: np.ndarray, position: np.ndarray,
+              outcome: Outcome, reason: str) -> tuple[list[TrialResult], np.ndarray]:
+        """(results of the robots ``aborted`` — a subset of the active ``ids`` — ended during
+        step ``step`` with ``outcome`` and ``reason``, the robots still active).
+
+        Step ``step`` did not complete for them: their record holds steps 0…step-1 and, in row
+        ``step``, their last known ``position`` (B, 2)."""
+        ended = np.isin(ids, aborted)
+        ended_ids, active = ids[ended], ids[~ended]
+        last_row = np.full((len(ended_ids), len(self.names)), np.nan)
+        last_row[:, :2] = position[ended_ids]
+        self.table[ended_ids, step] = last_row
+        codes = np.full(len(ended_ids), _OUTCOMES.index(outcome))
+        return _trial_results(ended_ids, step, self.table, self.names, self.info_columns,
+                              self.trial_ids, codes, self.distance_units, self.counters,
+                              self.spec, self.area, reason=reason), active
+
 
 def _record(row: np.ndarray, sel: slice | np.ndarray, obs: Observation, actions: np.ndarray,
             command: Command, record_steps: bool) -> None:
@@ -110,9 +127,9 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
                    info_columns: Mapping[str, np.ndarray], trial_ids: np.ndarray,
                    outcomes: np.ndarray, distance_units: np.ndarray,
                    counters: Mapping[str, np.ndarray], spec: Any,
-                   area: Any) -> list[TrialResult]:
+                   area: Any, reason: str = "") -> list[TrialResult]:
     """The results of the robots ``ended_ids``, which all ended after ``n`` steps, with
-    ``outcomes`` (codes into _OUTCOMES).
+    ``outcomes`` (codes into _OUTCOMES) and ``reason`` (aborted trials).
 
     Their rows are copied out of the table in one go; each result's arrays are views of the
     copies: ``paths`` (robots, n + 1, 2) and ``block`` (robots, columns, n + 1), in which every
@@ -141,5 +158,5 @@ def _trial_results(ended_ids: np.ndarray, n: int, table: np.ndarray, names: tupl
             trial=trials[e], outcome=members[e], steps=n, time_s=time_s,
             distance_m=distance_m[e], straight_line_m=straight_m[e], start=starts[e],
             final=finals[e], trajectory=paths[e], columns=columns,
-            counters={k: c[e] for k, c in counts.items()}, decisions=decisions))
+            counters={k: c[e] for k, c in counts.items()}, decisions=decisions, reason=reason))
     return results

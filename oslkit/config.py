@@ -67,6 +67,10 @@ class EpisodeConfig:
     #: null: what the policy and the components it requires suggest
     #: (``Component.suggested_decision_period_steps``: 5 for the bundled CPU model), else 1.
     decision_period_steps: Optional[int] = None
+    #: a robot closer than this to the map's edge, or heading there within the step, stops and
+    #: ends ``out_of_bounds`` before the step is executed (:class:`oslkit.safety.Geofence`; a
+    #: real arena's walls); null: off, a robot ends ``out_of_bounds`` once it has left the map
+    geofence_margin_m: Optional[float] = None
     start: StartConfig = field(default_factory=StartConfig)
 
 

@@ -9,8 +9,13 @@ class.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    from .types import Outcome
+
 __all__ = ["ConfigError", "DuplicateComponentError", "OslkitError", "PluginError",
-           "ServiceError", "UnknownComponentError"]
+           "ServiceError", "TrialAborted", "UnknownComponentError"]
 
 
 class OslkitError(Exception):
@@ -41,3 +46,33 @@ class ServiceError(OslkitError):
     that had finished are kept."""
 
     exit_status = 3
+
+
+class TrialAborted(OslkitError):
+    """Raised by a component or a hook during a step to end trials now, the run going on.
+
+    The loop (:func:`oslkit.loop.run_batch`) catches it: the robots named end at this step with
+    ``outcome`` (``aborted`` by default; a geofence says ``out_of_bounds``) and ``reason`` in
+    their TrialResult, the actuator is stopped if no robot of the batch is left, and the next
+    trial starts. Robots of the batch it does not name repeat the step (they sense and decide
+    again), so raise it before anything irreversible where you can.
+
+    Args:
+        reason: one sentence for ``trials.csv``'s ``reason`` column and the log.
+        agent_ids: the robots' indices in the batch (as in ``Observation.agent_ids``); None: every
+            active robot.
+        outcome: how the trials end.
+
+    Outside the loop (e.g. a reinforcement-learning environment) it is an error like any other.
+    """
+
+    exit_status = 3
+
+    def __init__(self, reason: str, agent_ids: "Sequence[int] | None" = None,
+                 outcome: "Outcome | None" = None) -> None:
+        from .types import Outcome
+
+        super().__init__(reason)
+        self.reason = reason
+        self.agent_ids = None if agent_ids is None else [int(i) for i in agent_ids]
+        self.outcome = Outcome.ABORTED if outcome is None else Outcome(outcome)

@@ -297,8 +297,12 @@ class Platform(Component):
 
         return time.monotonic()
 
-    def wait_for_step(self, step: int) -> None:
-        """Block until step ``step`` may start (real time); the simulation never waits."""
+    def wait_for_step(self, step: int) -> bool | None:
+        """Block until step ``step`` may start (real time); the simulation never waits.
+
+        Returns True when the step started later than its time (an overrun: the loop records
+        it per step and counts it per trial), False when on time, None when not tracked."""
+        return None
 
     def close(self) -> None:
         self.disconnect()

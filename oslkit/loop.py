@@ -9,6 +9,7 @@ path: per-robot work happens only once, when an episode ends (:mod:`oslkit.bookk
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -17,6 +18,7 @@ import numpy as np
 
 from .bookkeeping import STEP_COLUMNS, EpisodeBook
 from .config import MotionConfig
+from .errors import TrialAborted
 from .interfaces import (Actuator, Encoder, LLMBackend, Platform, Policy, PlumeSource, Retriever,
                          Sensor, World)
 from .kinds import component_kinds
@@ -25,6 +27,8 @@ from .stepper import REQUIRED_CHANNELS, ContractError, NoHooks, Stepper, all_set
 
 __all__ = ["ContractError", "EpisodeSpec", "Pipeline", "REQUIRED_CHANNELS", "STEP_COLUMNS",
            "run_batch"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -86,7 +90,8 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     Each step is :meth:`oslkit.stepper.Stepper.step`; robots whose episode ended leave the
     active set. ``on_episode_end`` is called at the step each episode ends, so a recorder can
     write it before the rest of the batch finishes; a KeyboardInterrupt leaves those trials
-    written.
+    written. A :class:`~oslkit.errors.TrialAborted` raised during a step ends the robots it
+    names there (a stale sensor, the operator's abort key, a geofence), and the batch goes on.
     """
     hook = hook if hook is not None else NoHooks()
     stepper = Stepper.for_pipeline(pipeline, spec, hook)
@@ -95,16 +100,40 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
     book = EpisodeBook(spec, stepper.area, trial_ids)
     ids = np.arange(len(start))  # the active robots, ascending
     results: list[TrialResult] = []
-    for step in range(spec.max_steps):
-        out = stepper.step(step, ids)
-        book.record(step, ids, out)
-        last = step + 1 >= spec.max_steps
-        if not last and not any_set(out.success) and all_set(out.inside):
-            continue
-        finished, ids = book.finish(step, ids, out, last)
+    step = 0
+    while step < spec.max_steps:
+        try:
+            out = stepper.step(step, ids)
+        except TrialAborted as abort:
+            finished, ids = _abort(abort, book, stepper, step, ids)
+        else:
+            book.record(step, ids, out)
+            last = step + 1 >= spec.max_steps
+            step += 1
+            if not last and not any_set(out.success) and all_set(out.inside):
+                continue
+            finished, ids = book.finish(step - 1, ids, out, last)
         hook.on_episode_end(results=finished)
         results.extend(finished)
         if not len(ids):
             break
     return sorted(results, key=lambda r: r.trial)
 
+
+def _abort(abort: TrialAborted, book: EpisodeBook, stepper: Stepper, step: int,
+           ids: np.ndarray) -> tuple[list[TrialResult], np.ndarray]:
+    """End the robots a :class:`~oslkit.errors.TrialAborted` names at step ``step``; stop the
+    actuator when none of the batch is left (the others repeat the step)."""
+    named = ids if abort.agent_ids is None else np.asarray(abort.agent_ids, dtype=np.int64)
+    unknown = np.setdiff1d(named, ids)
+    if len(unknown):
+        raise ContractError(f"TrialAborted named robots {unknown.tolist()}, which are not "
+                            f"active in this batch (active: {ids.tolist()})") from abort
+    finished, active = book.abort(step, ids, named, stepper.state.position, abort.outcome,
+                                  abort.reason)
+    for r in finished:
+        log.warning("trial %d %s at step %d: %s", r.trial, abort.outcome.value, step,
+                    abort.reason)
+    if not len(active):
+        stepper.actuator.stop()
+    return finished, active

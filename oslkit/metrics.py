@@ -1,7 +1,11 @@
 """Aggregate metrics of a set of trials: success rate with a Wilson interval, averaged travel
 distance and search time (over all trials, as the paper averages them), path efficiency (over
 the trials that found the source), and for policies that can fall back (an LLM whose reply
-could not be read or whose backend failed) the share of fallback decisions."""
+could not be read or whose backend failed) the share of fallback decisions.
+
+Aborted trials (a stale sensor, the operator's abort key: :class:`oslkit.errors.TrialAborted`)
+measured nothing about the policy: they are counted (``aborted``) and left out of every other
+figure, so ``trials`` is the number of trials that ran to an end of their own."""
 
 from __future__ import annotations
 
@@ -58,6 +62,8 @@ class Summary:
     decisions: int = 0
     #: how many of them were the policy's fallback; None for policies that never fall back
     fallback_decisions: int | None = None
+    #: trials aborted (not counted in ``trials`` nor in any other figure)
+    aborted: int = 0
 
     @property
     def fallback_share(self) -> float:
@@ -96,6 +102,10 @@ def _mean_sd(values: np.ndarray) -> tuple[float, float]:
 
 
 def summarize(results: Sequence[TrialResult], experiment: str = "") -> Summary:
+    """The Summary of ``results``; aborted trials are only counted."""
+    aborted = sum(r.outcome == Outcome.ABORTED for r in results)
+    if aborted:
+        results = [r for r in results if r.outcome != Outcome.ABORTED]
     n = len(results)
     outcomes = [r.outcome for r in results]
     k = sum(o == Outcome.SUCCESS for o in outcomes)
@@ -114,16 +124,19 @@ def summarize(results: Sequence[TrialResult], experiment: str = "") -> Summary:
                    out_of_bounds=sum(o == Outcome.OUT_OF_BOUNDS for o in outcomes),
                    decisions=sum(r.decisions for r in results),
                    fallback_decisions=sum(r.counters[FALLBACK] for r in results)
-                   if any(FALLBACK in r.counters for r in results) else None)
+                   if any(FALLBACK in r.counters for r in results) else None,
+                   aborted=aborted)
 
 
 def _cell(value: float, fmt: str) -> str:
     return "—" if math.isnan(value) else format(value, fmt)
 
 
-def summary_cells(s: Summary, *, fallback: bool | None = None) -> dict[str, str]:
+def summary_cells(s: Summary, *, fallback: bool | None = None,
+                  aborted: bool | None = None) -> dict[str, str]:
     """The human-readable cells of one summary row. ``fallback``: include the share of fallback
-    decisions (default: when the policy reports fallbacks)."""
+    decisions (default: when the policy reports fallbacks); ``aborted``: the count of aborted
+    trials (default: when there are any)."""
     cells = {
         "experiment": s.experiment,
         "trials": str(s.trials),
@@ -136,6 +149,8 @@ def summary_cells(s: Summary, *, fallback: bool | None = None) -> dict[str, str]
         "timeout": str(s.timeouts),
         "out of bounds": str(s.out_of_bounds),
     }
+    if aborted or (aborted is None and s.aborted):
+        cells["aborted"] = str(s.aborted)
     if fallback or (fallback is None and s.fallback_decisions is not None):
         cells["fallback decisions"] = (
             "—" if s.fallback_decisions is None else
@@ -145,10 +160,12 @@ def summary_cells(s: Summary, *, fallback: bool | None = None) -> dict[str, str]
 
 def summary_rows(rows: Iterable[Summary]) -> list[dict[str, str]]:
     """The cells of several summaries with one set of columns: the fallback column is shown
-    when any row's policy reports fallbacks."""
+    when any row's policy reports fallbacks, the aborted column when any row has aborted
+    trials."""
     rows = list(rows)
     fallback = any(s.fallback_decisions is not None for s in rows)
-    return [summary_cells(s, fallback=fallback) for s in rows]
+    aborted = any(s.aborted for s in rows)
+    return [summary_cells(s, fallback=fallback, aborted=aborted) for s in rows]
 
 
 def markdown_table(rows: Sequence[dict[str, str]]) -> str:

@@ -29,9 +29,11 @@ __all__ = ["DecisionRecorder", "SweepSummary", "TrialRecorder", "atomic_write_te
 
 log = logging.getLogger(__name__)
 
-#: ``path_efficiency`` is empty for trials that did not find the source (it means nothing there)
+#: ``path_efficiency`` is empty for trials that did not find the source (it means nothing there);
+#: ``reason`` says why an aborted (or geofenced) trial ended, empty for the others
 TRIAL_COLUMNS = ("trial", "outcome", "success", "steps", "decisions", "time_s", "distance_m",
-                 "straight_line_m", "path_efficiency", "start_x", "start_y", "final_x", "final_y")
+                 "straight_line_m", "path_efficiency", "start_x", "start_y", "final_x", "final_y",
+                 "reason")
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -83,7 +85,7 @@ class TrialRecorder:
                              f"{r.time_s:g}", f"{r.distance_m:.6g}", f"{r.straight_line_m:.6g}",
                              "" if efficiency is None else f"{efficiency:.6g}",
                              f"{r.start[0]:.6g}", f"{r.start[1]:.6g}",
-                             f"{r.final[0]:.6g}", f"{r.final[1]:.6g}",
+                             f"{r.final[0]:.6g}", f"{r.final[1]:.6g}", r.reason,
                              *[r.counters.get(c, 0) for c in self._counter_names]])
         self._trials_fh.flush()
         if self._steps_fh is not None:

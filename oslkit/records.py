@@ -19,7 +19,7 @@ class TrialResult:
 
     Attributes:
         trial: trial number (0-based) within the run.
-        outcome: why it ended (success, timeout, out_of_bounds).
+        outcome: why it ended (success, timeout, out_of_bounds, aborted).
         steps: decision steps taken; ``time_s = steps · dt_s``.
         distance_m: distance travelled.
         straight_line_m: straight-line distance from the start to the source.
@@ -29,6 +29,7 @@ class TrialResult:
         counters: per-trial event counts (e.g. decoder fallbacks of an LLM policy).
         decisions: how many times the policy decided for this robot (``steps`` when it decides
             every step; fewer with ``episode.decision_period_steps`` > 1).
+        reason: why an aborted (or geofenced) trial ended, in a sentence; empty otherwise.
 
     Treat it as read-only: observers receive the same object.
     """
@@ -45,6 +46,7 @@ class TrialResult:
     columns: Mapping[str, np.ndarray] = field(default_factory=dict)
     counters: Mapping[str, int] = field(default_factory=dict)
     decisions: int = 0
+    reason: str = ""
 
     @property
     def success(self) -> bool:

@@ -26,6 +26,7 @@ from .motion import MotionModel
 from .plugins import PluginManager, make_plugin_manager
 from .records import RunInfo, TrialResult
 from .registry import Registry
+from .safety import Geofence, fence_area
 from .seeding import rng_for
 from .types import SearchArea
 
@@ -146,7 +147,8 @@ class Session:
         return self._pipeline
 
     def _check_starts(self) -> None:
-        check_start_positions(self.run.episode.start, self.pipeline.world.area)
+        check_start_positions(self.run.episode.start, self.pipeline.world.area,
+                              self.run.episode.geofence_margin_m)
 
     # ------------------------------------------------------------------ running
     def decision_period(self) -> tuple[int, str]:
@@ -200,6 +202,15 @@ class Session:
             start = np.stack([rng.uniform(*st.x_range, size=n), rng.uniform(*st.y_range, size=n)], 1)
         return start, np.full(n, np.deg2rad(st.heading_deg))
 
+    def _geofence(self) -> Geofence | None:
+        margin = self.run.episode.geofence_margin_m
+        if margin is None:
+            return None
+        try:
+            return Geofence(self.pipeline.world.area, float(margin), self.pipeline.actuator)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
     def run_info(self) -> RunInfo:
         return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.world.area,
                        n_trials=self.run.episode.trials, components=self.pipeline.components())
@@ -219,6 +230,9 @@ class Session:
         self.results: list[TrialResult] = []
         collector = _Collector(self.results)
         self.pm.register(collector)
+        fence = self._geofence()
+        if fence is not None:
+            self.pm.register(fence)
         hook = self.pm.hook
         interrupted = False
         try:
@@ -235,6 +249,8 @@ class Session:
             raise
         finally:
             self.pm.unregister(collector)
+            if fence is not None:
+                self.pm.unregister(fence)
             self.results.sort(key=lambda r: r.trial)
             hook.on_run_end(run=info, results=list(self.results), interrupted=interrupted)
         return self.results
@@ -266,13 +282,25 @@ class _Collector:
         self.into.extend(results)
 
 
-def check_start_positions(start: StartConfig, area: SearchArea) -> None:
-    """Raise ConfigError when a configured start position (or range) leaves the map."""
+def check_start_positions(start: StartConfig, area: SearchArea,
+                          geofence_margin_m: float | None = None) -> None:
+    """Raise ConfigError when a configured start position (or range) leaves the map, or the
+    geofence (``episode.geofence_margin_m``) when there is one."""
+    if geofence_margin_m is not None:
+        try:
+            fence = fence_area(area, float(geofence_margin_m))
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        check_start_positions(start, area)
+        area = fence
+        where = f"the geofence, {geofence_margin_m:g} m inside the map's edges"
+    else:
+        where = "the map"
     if start.mode == StartMode.fixed:
         pts = np.asarray(start.positions, dtype=float)
         bad = pts[~area.contains(pts)]
         if len(bad):
-            raise ConfigError(f"episode.start.positions: {bad.tolist()} lie outside the map "
+            raise ConfigError(f"episode.start.positions: {bad.tolist()} lie outside {where} "
                               f"({area.describe()})")
     else:
         corners = np.array([[start.x_range[0], start.y_range[0]],
@@ -280,4 +308,4 @@ def check_start_positions(start: StartConfig, area: SearchArea) -> None:
         if not area.contains(corners).all():
             raise ConfigError(
                 f"episode.start.x_range={list(start.x_range)}, y_range={list(start.y_range)} "
-                f"reach outside the map ({area.describe()}); choose ranges inside it")
+                f"reach outside {where} ({area.describe()}); choose ranges inside it")

@@ -8,7 +8,8 @@ environment passes the agent's actions in.
 
 Per step, for the active robots ``ids`` of the batch:
 
-1. ``on_step_start``; a paced platform (a real clock) waits for the step's time;
+1. ``on_step_start``; a paced platform (a real clock) waits for the step's time (and the
+   step's ``overrun`` and ``decision_latency_s`` are recorded);
 2. **sense**: every sensor's channels, merged into one :class:`~oslkit.types.Observation`
    (or the observation the caller already sensed);
 3. the policy ``observe``\\ s it (every step, also between decisions);
@@ -23,6 +24,7 @@ Per step, for the active robots ``ids`` of the batch:
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -131,6 +133,19 @@ def reached(position: np.ndarray, area: Any, radius: float) -> np.ndarray:
     return out
 
 
+def _timed(decision: Decision, latency_s: float, late: bool | None, n: int,
+           decided: bool) -> Decision:
+    """``decision`` with the real-time records of a paced platform added to its info:
+    ``decision_latency_s`` (encode → retrieve → decide, wall seconds; on decision steps) and
+    ``overrun`` (the step started late; counted per trial in trials.csv)."""
+    info = dict(decision.info)
+    if decided:
+        info["decision_latency_s"] = np.full(n, latency_s)
+    if late is not None:
+        info["overrun"] = np.full(n, bool(late))
+    return Decision(decision.actions, decision.action_set, info)
+
+
 class Stepper:
     """Advances a batch of robots one lockstep step at a time.
 
@@ -208,8 +223,7 @@ class Stepper:
         full = len(ids) == self.batch
         state = self.state
         call_hook(self._on_step_start, step=step, state=state, agent_ids=ids)
-        if self._paced:
-            self.platform.wait_for_step(step)
+        late = self.platform.wait_for_step(step) if self._paced else None
         if obs is None:
             # take(axis=0): several times faster than fancy indexing for the rows of (B, 2)
             pose = state if full else RobotState(state.position.take(ids, axis=0),
@@ -220,6 +234,11 @@ class Stepper:
         if actions is not None:
             decision = Decision(np.asarray(actions), action_set or self._held_set)
             actions = decision.actions
+        elif self._paced:
+            began = time.perf_counter()
+            decision, actions = self._decide(step, obs, ids, full)
+            decision = _timed(decision, time.perf_counter() - began, late, len(ids),
+                              step % self.period == 0)
         else:
             decision, actions = self._decide(step, obs, ids, full)
         command = command_for(decision, obs, self.spec.motion)

@@ -331,4 +331,7 @@ class Outcome(str, Enum):
     SUCCESS = "success"
     TIMEOUT = "timeout"
     OUT_OF_BOUNDS = "out_of_bounds"
+    #: stopped for a reason that is not the policy's doing (a stale sensor or odometry, the
+    #: operator's abort key): the trial measured nothing and is left out of the success rate
+    ABORTED = "aborted"
     RUNNING = "running"
