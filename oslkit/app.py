@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import difflib
 import logging
+import signal
 import sys
+import threading
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import hydra
 from hydra import compose as hydra_compose
@@ -25,7 +27,7 @@ from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, OmegaConfBas
                              ValidationError)
 
 from .config import component_config, store_configs
-from .errors import OslkitError
+from .errors import OslkitError, Terminated
 from .plugins import PluginManager, make_plugin_manager
 from .registry import Registry
 from .searchpath import SEARCHPATH_KEY, ConfigDir, config_dirs, with_search_path
@@ -195,11 +197,24 @@ def _fail(message: str, status: int = 2) -> int:
 
 
 # ----------------------------------------------------------------------------- entry
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+def _raise_on_sigterm() -> Any:
+    """Turn SIGTERM into :class:`~oslkit.errors.Terminated` for the job (the previous handler,
+    or None where handlers cannot be set: not the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _terminated)
+
+
 def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry) -> None:
     from .session import Session
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     session: Session | None = None
+    previous = _raise_on_sigterm()
     try:
         session = Session(cfg, run_dir=run_dir, pm=pm, registry=registry)
         task_cls, task_config = component_config(cfg.task, "task", "task", registry)
@@ -207,12 +222,16 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry) -> None:
     except OslkitError as exc:
         log.error("%s", exc)
         sys.exit(exc.exit_status)
-    except KeyboardInterrupt:
-        log.warning("interrupted; outputs so far are in %s", run_dir)
-        sys.exit(130)
+    except KeyboardInterrupt as exc:
+        log.warning("%s; outputs so far are in %s",
+                    "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted",
+                    run_dir)
+        sys.exit(getattr(exc, "exit_status", 130))
     finally:
         if session is not None:
             session.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     if status:
         sys.exit(status)
 

@@ -116,6 +116,10 @@ class RunConfig:
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    #: a robot setup's own settings, shared by its components through interpolation
+    #: (``+setup=turtlebot3``: ``hardware.ros``, ``hardware.arena``, ``hardware.return_to_start``…;
+    #: conf/setup/turtlebot3.yaml); empty in simulation
+    hardware: Dict[str, Any] = field(default_factory=dict)
     # component slots: one per kind of the kinds table (oslkit.kinds.KINDS)
     task: Any = MISSING
     plume_source: Any = MISSING

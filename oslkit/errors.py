@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from .types import Outcome
 
 __all__ = ["ConfigError", "DuplicateComponentError", "OslkitError", "PluginError",
-           "ServiceError", "TrialAborted", "UnknownComponentError"]
+           "ServiceError", "Terminated", "TrialAborted", "UnknownComponentError"]
 
 
 class OslkitError(Exception):
@@ -76,3 +76,11 @@ class TrialAborted(OslkitError):
         self.reason = reason
         self.agent_ids = None if agent_ids is None else [int(i) for i in agent_ids]
         self.outcome = Outcome.ABORTED if outcome is None else Outcome(outcome)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a run (``kill``, a cluster's scheduler, systemd), raised in the main thread
+    like Ctrl-C so that every ``finally`` runs: the robot is stopped, the finished trials stay
+    on disk. The command line exits with 143 (128 + SIGTERM) instead of Ctrl-C's 130."""
+
+    exit_status = 143

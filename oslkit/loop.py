@@ -117,6 +117,7 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
         results.extend(finished)
         if not len(ids):
             break
+    stepper.actuator.stop()  # a real robot halts where its episode ended, not later
     return sorted(results, key=lambda r: r.trial)
 
 
@@ -135,5 +136,5 @@ def _abort(abort: TrialAborted, book: EpisodeBook, stepper: Stepper, step: int,
         log.warning("trial %d %s at step %d: %s", r.trial, abort.outcome.value, step,
                     abort.reason)
     if not len(active):
-        stepper.actuator.stop()
+        stepper.actuator.stop()  # the robot stops now (the batch's end stops it again)
     return finished, active

@@ -56,9 +56,9 @@ class EvaluateTask(Task):
             session.pm.register(obs)
         try:
             results = session.run_trials()
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM (oslkit.errors.Terminated), q Enter
             self._keep_finished(session, "interrupted")
-            return 130
+            return getattr(exc, "exit_status", 130)
         except OslkitError:
             # a service failed mid-run (ServiceError): the message is the app's to print; the
             # trials that finished are on disk and summarised

@@ -125,18 +125,20 @@ def _wait_for_rows(root: Path, proc: subprocess.Popen, timeout: float) -> Path:
     raise AssertionError(f"no trial finished within {timeout} s")
 
 
-def test_ctrl_c_keeps_finished_trials(start_cli, tmp_path, read_csv):
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["ctrl_c", "sigterm"])
+def test_ctrl_c_and_sigterm_keep_finished_trials(start_cli, tmp_path, read_csv, sig, status):
     n = 20000
     proc = start_cli("+experiment=original_moth", f"episode.trials={n}", "episode.batch_size=200",
                      "output.plot=false")
     trials_csv = _wait_for_rows(tmp_path, proc, timeout=120)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     try:
         out, err = proc.communicate(timeout=60)
     except subprocess.TimeoutExpired:
         proc.kill()
-        pytest.fail("the run did not stop within 60 s of Ctrl-C")
-    assert proc.returncode != 0
+        pytest.fail(f"the run did not stop within 60 s of {sig.name}")
+    assert proc.returncode == status
     assert "Traceback" not in out + err
     run_dir = trials_csv.parent
 

@@ -9,7 +9,7 @@
 # teacher labels each step with the paper's rule: 0 (surge) above the threshold, else 1 (cast).
 defaults:
   - original_3shot
-  - /setup: arena
+  - /setup/arena
   - _self_
 
 experiment: arena_3shot

@@ -9,7 +9,7 @@
 #   python -m oslkit +experiment=arena_dqn                      (3000 training episodes: 50/50)
 #   python -m oslkit +experiment=arena_dqn policy.episodes=1000 (1000: 0/50, docs/arena.md)
 defaults:
-  - /setup: arena
+  - /setup/arena
   - override /policy: dqn
   - _self_
 

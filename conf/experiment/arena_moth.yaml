@@ -8,7 +8,7 @@
 #
 #   python -m oslkit +experiment=arena_moth episode.trials=50
 defaults:
-  - /setup: arena
+  - /setup/arena
   - override /policy: moth_alternate
   - _self_
 

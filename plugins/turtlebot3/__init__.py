@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from oslkit import hookimpl
 
+from .arena_file import register_resolver
 from .ros.platform import Ros1Platform
 from .ros_actuator import Turtlebot3Actuator
 from .ros_sensors import MQ3RosSensor, WindSonicRosSensor
@@ -35,6 +36,9 @@ from .unicycle import UnicycleActuator
 __all__ = ["MQ3RosSensor", "MQ3Sensor", "MQ3SerialSensor", "Ros1Platform", "Turtlebot3Actuator",
            "UnicycleActuator", "WindSonicAnemometer", "WindSonicRosSensor",
            "WindSonicSerialSensor"]
+
+
+register_resolver()  # ${oslkit.arena:…} in conf/setup/turtlebot3.yaml
 
 
 @hookimpl
@@ -55,6 +59,11 @@ def register_sensors(register):
 
 @hookimpl
 def register_platforms(register):
+    from .ros.platform import RosPlatform
+
+    # `ros`: either ROS (platform.version 1 or 2; `platform=ros2` is conf/platform/ros2.yaml);
+    # `ros1`: ROS 1's settings only. Imports no ROS module (docs/ros.md)
+    register("ros", RosPlatform)
     register("ros1", Ros1Platform)
 
 

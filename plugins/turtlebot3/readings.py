@@ -11,7 +11,10 @@ in where the latest reading comes from. Everything else is here, once:
 * :class:`WindSonicReading`: the instrument's frame → the arena's, with the robot's heading, the
   mounting offset and its own motion removed (:mod:`.frames`), and the wind channels;
 * the config fields both sources of a device share (:class:`MQ3ReadingConfig`,
-  :class:`WindSonicReadingConfig`).
+  :class:`WindSonicReadingConfig`);
+* the raw frames on disk (``run_dir/frames/<device>.csv``, :mod:`.frame_log`): a source calls
+  :meth:`LatestReadingSensor._open_frames` when it opens its device and
+  :meth:`LatestReadingSensor._record_frame` for every frame it receives.
 
 A subclass provides :meth:`LatestReadingSensor._fetch` (the latest reading and the clock time
 it was taken, or ``(None, None)``) and :attr:`LatestReadingSensor.where` (for messages).
@@ -31,6 +34,7 @@ from oslkit.interfaces import Sensor
 from oslkit.types import RobotState
 
 from .calibration import read_calibration
+from .frame_log import MQ3_COLUMNS, WINDSONIC_COLUMNS, FrameLog, escape_raw, frame_columns
 from .frames import VelocityEstimator, counts_to_concentration, true_wind, world_wind_from_sensor
 
 __all__ = ["LatestReadingSensor", "MQ3Reading", "MQ3ReadingConfig", "WindSonicReading",
@@ -62,6 +66,8 @@ class MQ3ReadingConfig:
     max_age_s: float = 0.5
     #: wait this long for the first valid reading when the first batch starts; 0: do not wait
     first_frame_timeout_s: float = 5.0
+    #: append every frame received to run_dir/frames/mq3.csv (docs/hardware.md, "Raw frames")
+    record_frames: bool = True
 
     def __post_init__(self) -> None:
         check_ages(self)
@@ -86,6 +92,8 @@ class WindSonicReadingConfig:
     #: (configure 4 Hz for a tighter age)
     max_age_s: float = 1.5
     first_frame_timeout_s: float = 5.0
+    #: append every frame received to run_dir/frames/windsonic.csv (docs/hardware.md)
+    record_frames: bool = True
 
     def __post_init__(self) -> None:
         check_ages(self)
@@ -101,10 +109,21 @@ class LatestReadingSensor(Sensor):
     #: the registered name, for messages (``sensor@sensors.chemical=mq3_serial``)
     option = ""
     age_channel = ""
+    #: the frame file's name (``frames/<frame_stem>.csv``) and the device's columns in it
+    frame_stem = ""
+    frame_fields: tuple[str, ...] = ()
 
     def __init__(self, config: Any, context) -> None:
         super().__init__(config, context)
         self.by = f"sensor@{context.slot}={self.option}"
+        self._run_dir = context.run_dir
+        #: the raw frames' file, once the device is open (None: not recorded)
+        self.frames: Optional[FrameLog] = None
+        self._frames_opened = False
+        #: batches started (reset) so far − 1, and (batch, step) of the last read: the frame
+        #: rows' join key to steps.csv (one tuple: the reader thread reads it whole)
+        self.batch = -1
+        self._served = (-1, -1)
         # the run's clock: a robot platform's now_s() (its ROS clock), else the wall clock
         try:
             platform = context.platform
@@ -123,9 +142,45 @@ class LatestReadingSensor(Sensor):
         """The latest reading and the clock time it was taken; ``(None, None)`` before one."""
         raise NotImplementedError
 
-    def _latest(self) -> tuple[Any, float]:
-        """The latest reading and its age (s; inf before the first), with the stale flag logged."""
+    def reset(self, batch_size: int) -> None:
+        super().reset(batch_size)
+        self.batch += 1
+        self._served = (self.batch, -1)
+
+    def _open_frames(self) -> None:
+        """Open the frame file (once) when the run has a folder and ``record_frames`` is on."""
+        if self._frames_opened:
+            return
+        self._frames_opened = True
+        if self._run_dir is not None and getattr(self.config, "record_frames", False):
+            self.frames = FrameLog.for_sensor(self._run_dir, self.frame_stem, self.context.slot,
+                                              frame_columns(self.frame_fields))
+            log.info("%s on %s: recording its frames in %s", self.device, self.where,
+                     self.frames.path)
+
+    def _record_frame(self, recv_time_s: float, stamp_s: Optional[float], fields: tuple,
+                      raw: Optional[bytes] = None, reason: Optional[str] = None) -> None:
+        """Queue one frame's row (``reason``: why it was dropped; None: a valid frame)."""
+        frames = self.frames
+        if frames is not None:
+            batch, step = self._served
+            frames.write((recv_time_s, stamp_s, batch, step, int(reason is None), reason,
+                          *fields, None if raw is None else escape_raw(raw)))
+
+    def close(self) -> None:
+        frames, self.frames = self.frames, None
+        if frames is not None:
+            frames.close()
+            log.info("%s on %s: %d frames recorded in %s", self.device, self.where,
+                     frames.rows_written, frames.path)
+        super().close()
+
+    def _latest(self, step: Optional[int] = None) -> tuple[Any, float]:
+        """The latest reading and its age (s; inf before the first), with the stale flag logged;
+        ``step``: the loop step it is read for (the frame rows' ``step``)."""
         frame, stamp = self._fetch()
+        if step is not None:
+            self._served = (self.batch, int(step))
         age = math.inf if stamp is None else max(self.clock() - stamp, 0.0)
         stale = age > self.config.max_age_s
         if stale and not self._stale:
@@ -149,6 +204,8 @@ class MQ3Reading(LatestReadingSensor):
                 "gas_age_s", "gas_stale")
     device = "MQ-3"
     age_channel = "gas_age_s"
+    frame_stem = "mq3"
+    frame_fields = MQ3_COLUMNS
 
     def __init__(self, config: Any, context) -> None:
         super().__init__(config, context)
@@ -162,7 +219,7 @@ class MQ3Reading(LatestReadingSensor):
                      config.calibration, self.baseline_counts, self.gain_counts_per_ppm)
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
-        frame, age = self._latest()
+        frame, age = self._latest(step)
         n = len(agent_ids)
         counts = np.full(n, np.nan if frame is None else float(frame.adc_counts))
         above, norm = counts_to_concentration(counts, self.baseline_counts,
@@ -188,6 +245,8 @@ class WindSonicReading(LatestReadingSensor):
                 "wind_speed_sensor_mps", "wind_age_s", "wind_stale")
     device = "WindSonic"
     age_channel = "wind_age_s"
+    frame_stem = "windsonic"
+    frame_fields = WINDSONIC_COLUMNS
 
     def __init__(self, config: Any, context) -> None:
         super().__init__(config, context)
@@ -198,7 +257,7 @@ class WindSonicReading(LatestReadingSensor):
         self._velocity.reset(batch_size)
 
     def read(self, state: RobotState, step: int, agent_ids: np.ndarray) -> dict[str, np.ndarray]:
-        frame, age = self._latest()
+        frame, age = self._latest(step)
         n = len(agent_ids)
         speed = np.full(n, np.nan if frame is None else frame.speed_mps)
         known = frame is not None and frame.direction_deg is not None

@@ -11,11 +11,19 @@ The pose comes from ``/odom`` (``nav_msgs/Odometry``; or a pose topic such as a 
 where the robot stands in the arena; odometry moves after that are rotated and translated into
 the arena frame from there.
 
+Between trials (:meth:`reset`) the robot gets to the next start: the operator carries it there
+and presses Enter (``prompt``), or it drives there itself (``return_to_start``: the same heading
+controller, then a turn on the spot to the start heading), or it is trusted to stand there.
+
 Safety: a watchdog thread publishes a zero Twist at once when odometry is older than
-``odom_max_age_s`` (the next :meth:`apply` then raises :class:`OdometryStaleError`, which stops
-the run) or when no command came for ``command_timeout_s`` (the loop is busy, or the episode
-ended; the base would keep its last velocity). A zero Twist is also sent after each reset, when
-:meth:`apply` fails, and on :meth:`close`.
+``odom_max_age_s`` (the next :meth:`apply` then raises :class:`OdometryStaleError`, a
+:class:`~oslkit.errors.TrialAborted`: the trial ends ``aborted`` and the run goes on to the next
+reset, which waits for fresh odometry) or when no command came for ``command_timeout_s`` (the
+loop is busy, or the episode ended; the base would keep its last velocity) — unless
+``while_deciding=hold``, which keeps driving the last command for up to ``max_hold_s`` while the
+loop waits for a slow decision. A zero Twist is also sent after each reset, when :meth:`apply`
+fails (any exception, Ctrl-C included), and on :meth:`close`. With ``operator_keys`` the
+operator's ``a`` Enter aborts the trial and ``q`` Enter stops the run (:mod:`.operator`).
 """
 
 from __future__ import annotations
@@ -24,12 +32,13 @@ import logging
 import math
 import threading
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from oslkit.errors import ConfigError, ServiceError
+from oslkit.errors import ConfigError, ServiceError, TrialAborted
 from oslkit.interfaces import Actuator
 from oslkit.types import Command, RobotState
 
@@ -45,8 +54,18 @@ POSE_TYPES = ("nav_msgs/Odometry", "geometry_msgs/PoseStamped",
               "geometry_msgs/PoseWithCovarianceStamped")
 
 
-class OdometryStaleError(ServiceError):
-    """The robot's pose stopped arriving during a run (the robot was stopped first)."""
+class OdometryStaleError(TrialAborted):
+    """The robot's pose stopped arriving during a trial (the robot was stopped first): the
+    trial ends ``aborted``."""
+
+
+class WhileDeciding(str, Enum):
+    """What the robot does while the loop waits (an LLM decision that outlasts a step)."""
+
+    #: stop after ``command_timeout_s`` without a command, and wait
+    stop = "stop"
+    #: go on driving the last command (its heading and speed) for up to ``max_hold_s``
+    hold = "hold"
 
 
 @dataclass
@@ -69,6 +88,17 @@ class Turtlebot3Config:
         command_timeout_s: a zero Twist when no new command came for this long.
         connect_timeout_s: how long :meth:`reset` waits for the first pose and for the base to
             subscribe ``cmd_vel``.
+        while_deciding: ``stop`` or ``hold`` (see :class:`WhileDeciding`); ``max_hold_s``
+            bounds ``hold``.
+        prompt: ask the operator (standard input) to put the robot at each start and press
+            Enter; false trusts that it stands there.
+        return_to_start: drive to each start after the first (at ``return_speed_mps``, within
+            ``return_tolerance_m`` and ``return_heading_tolerance_deg``, in at most
+            ``return_timeout_s``) instead of asking.
+        operator_keys: listen to the operator's keys during trials (``a`` Enter aborts the
+            trial, ``q`` Enter stops the run).
+        starts: the arena's named starts, ``{name: S1, position: [x, y]}`` (map units), so
+            that a prompt says "S2" (``+setup=turtlebot3`` takes them from the arena file).
     """
 
     robots: list[str] = field(default_factory=lambda: [""])
@@ -83,6 +113,16 @@ class Turtlebot3Config:
     odom_max_age_s: float = 0.5
     command_timeout_s: float = 0.5
     connect_timeout_s: float = 10.0
+    while_deciding: WhileDeciding = WhileDeciding.stop
+    max_hold_s: float = 5.0
+    prompt: bool = False
+    return_to_start: bool = False
+    return_speed_mps: float = 0.15
+    return_tolerance_m: float = 0.05
+    return_heading_tolerance_deg: float = 5.0
+    return_timeout_s: float = 180.0
+    operator_keys: bool = False
+    starts: list[Any] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not 0 < self.max_angular_speed_radps <= BURGER_MAX_ANGULAR_RADPS:
@@ -97,8 +137,12 @@ class Turtlebot3Config:
                              f"{self.pose_type!r}")
         if not self.robots:
             raise ValueError("robots must name at least one namespace (\"\" for /cmd_vel)")
+        if not 0 < self.return_speed_mps <= self.max_linear_speed_mps:
+            raise ValueError(f"return_speed_mps must be in (0, max_linear_speed_mps="
+                             f"{self.max_linear_speed_mps}], got {self.return_speed_mps}")
         for name in ("heading_gain_per_s", "control_rate_hz", "odom_max_age_s",
-                     "command_timeout_s", "connect_timeout_s"):
+                     "command_timeout_s", "connect_timeout_s", "max_hold_s",
+                     "return_tolerance_m", "return_heading_tolerance_deg", "return_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
@@ -108,7 +152,8 @@ def _yaw(q: Any) -> float:
 
 
 class Turtlebot3Actuator(Actuator):
-    """Drives Turtlebot3s over the ``ros1`` platform's transport (one per ``robots`` entry)."""
+    """Drives Turtlebot3s over a ROS platform's transport, ROS 1 or ROS 2 (one per ``robots``
+    entry)."""
 
     Config = Turtlebot3Config
     #: the contract check builds it with the ros1 platform (its own local master)
@@ -120,9 +165,9 @@ class Turtlebot3Actuator(Actuator):
         self.transport = getattr(platform, "transport", None)
         if self.transport is None:
             raise ConfigError(f"actuator=turtlebot3 drives the robot over ROS and needs "
-                              f"platform=ros1, but the run's platform is "
+                              f"platform=ros1 or platform=ros2, but the run's platform is "
                               f"{getattr(platform, 'name', '') or type(platform).__name__}: set "
-                              f"platform=ros1 (or use +setup=turtlebot3)")
+                              f"platform=ros1 or platform=ros2 (or use +setup=turtlebot3)")
         self.platform = platform
         self.unit_m = context.world.area.unit_m
         self.dt_s = float(context.dt_s)
@@ -145,6 +190,10 @@ class Turtlebot3Actuator(Actuator):
         self._stop = threading.Event()
         self._watchdog: threading.Thread | None = None
         self._contract_bases: list[Any] = []
+        self._hold: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_hold_t = -math.inf
+        self._placed = False  # whether the arena pose is known (a first reset happened)
+        self._console: Any = None
 
     # ------------------------------------------------------------------ contract support
     @classmethod
@@ -233,13 +282,36 @@ class Turtlebot3Actuator(Actuator):
                                f"(odom_max_age_s {c.odom_max_age_s:g}); the robot was stopped")
                 log.error("%s", self._fault)
             elif self._moving and now - self._last_cmd_t > c.command_timeout_s:
+                if (c.while_deciding == WhileDeciding.hold and self._hold is not None
+                        and now - self._last_cmd_t <= c.max_hold_s):
+                    if now - self._last_hold_t >= self.h:
+                        self._drive(*self._hold)
+                        self._last_hold_t = now
+                    continue
                 log.debug("turtlebot3: no command for %.2f s; stopping", now - self._last_cmd_t)
                 self.stop_robots()
 
+    def _drive(self, target: np.ndarray, commanded: np.ndarray, active: np.ndarray) -> None:
+        """One control sub-step toward heading ``target`` at speed ``commanded``."""
+        c = self.config
+        _, theta = self._arena_pose()
+        err = wrap_angle(target - theta)
+        w = heading_rate(err, self.h, gain_per_s=c.heading_gain_per_s,
+                         max_angular_speed_radps=c.max_angular_speed_radps)
+        v = forward_speed(commanded, err, c.turn_speed)
+        self._publish(np.where(active, v, 0.0), np.where(active, w, 0.0))
+
     def _check(self) -> None:
+        """Before each sub-step: a stale pose or the operator's abort ends the trial; ``q``
+        stops the run."""
         if self._fault is not None:
             self.stop_robots()
             raise OdometryStaleError(self._fault)
+        if self._console is not None:
+            if self._console.take_abort():
+                self.stop_robots()
+                raise TrialAborted("the operator aborted the trial (a, Enter)")
+            self._console.check_quit()
 
     # ------------------------------------------------------------------ poses
     def _arena_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -260,29 +332,106 @@ class Turtlebot3Actuator(Actuator):
         return RobotState(position, heading)
 
     # ------------------------------------------------------------------ the actuator
+    def _fresh_pose(self, n: int) -> bool:
+        """Whether every robot's pose is younger than ``odom_max_age_s``."""
+        now = self.platform.now_s()
+        with self._lock:
+            return bool(np.all(now - self._odom_t[:n] <= self.config.odom_max_age_s))
+
+    def _start_label(self, position: np.ndarray, heading_rad: float) -> str:
+        """'S2 = (5.40, 0.90) m facing 180°' for the operator."""
+        where = ""
+        x, y = float(position[0]), float(position[1])
+        for start in self.config.starts:
+            if np.allclose(np.asarray(start["position"], dtype=float), (x, y)):
+                where = f"{start['name']} = "
+        return (f"{where}({x * self.unit_m:.2f}, {y * self.unit_m:.2f}) m facing "
+                f"{math.degrees(heading_rad) % 360:.0f}°")
+
+    def _go_to(self, goal: np.ndarray, heading: np.ndarray) -> None:
+        """Drive every robot of the batch to ``goal`` (n, 2 map units) and turn it to
+        ``heading`` (n,), with the heading controller, at ``return_speed_mps``."""
+        c, n = self.config, len(goal)
+        tol_units = c.return_tolerance_m / self.unit_m
+        tol_rad = math.radians(c.return_heading_tolerance_deg)
+        active = np.ones(n, dtype=bool)
+        deadline = self.platform.now_s() + c.return_timeout_s
+        t = self.platform.now_s()
+        self._armed = True  # the watchdog guards the drive too
+        try:
+            while True:
+                self._check()
+                xy, theta = self._arena_pose()
+                d = goal - xy
+                dist = np.hypot(d[:, 0], d[:, 1])
+                there = dist <= tol_units
+                target = np.where(there, heading, np.arctan2(d[:, 1], d[:, 0]))
+                err = wrap_angle(target - theta)
+                if np.all(there & (np.abs(err) <= tol_rad)):
+                    break
+                if self.platform.now_s() > deadline:
+                    raise ServiceError(
+                        f"actuator=turtlebot3: return_to_start did not reach "
+                        f"{self._start_label(goal[0], float(heading[0]))} within "
+                        f"{c.return_timeout_s:g} s ({dist.max() * self.unit_m:.2f} m away); "
+                        f"the robot was stopped")
+                # slow down on the last stretch: no overshoot at 10 Hz
+                speed = np.where(there, 0.0, np.minimum(c.return_speed_mps,
+                                                        dist * self.unit_m / (2 * self.h)))
+                self._drive(target, speed, active)
+                self._last_cmd_t = self.platform.now_s()
+                self._moving = True
+                t += self.h
+                self.transport.sleep_until(t)
+        finally:
+            self._armed = False
+            self.stop_robots()
+
     def reset(self, position: np.ndarray, heading_rad: np.ndarray) -> RobotState:
-        """The robots stand at these arena poses now: odometry is measured from here."""
+        """The robots get to these arena poses (operator, own drive, or trusted: see the
+        module's docstring); odometry is measured from there."""
         n, c = len(position), self.config
         if n > len(c.robots):
             raise ConfigError(f"actuator=turtlebot3 drives {len(c.robots)} robot(s) "
                               f"(robots={list(c.robots)}) but the batch has {n} trials: set "
                               f"episode.batch_size=1 (one trial at a time) or name more robots")
         self._open()
+        if c.operator_keys or c.prompt:
+            from .operator import console
+
+            self._console = console()
         self._armed = False
+        self._hold = None
         self.stop_robots()
-        self._batch = n
-        self.transport.wait_for(lambda: bool(np.all(np.isfinite(self._odom[:n, 0]))),
-                                c.connect_timeout_s,
-                                f"the first pose on {topic_in(c.robots[0], c.pose_topic)} "
-                                f"({c.pose_type}): is the robot's bringup running?")
+        self._fault = None
+        position = np.asarray(position, dtype=np.float64)
+        heading_rad = np.asarray(heading_rad, dtype=np.float64)
+        self.transport.wait_for(lambda: self._fresh_pose(n), c.connect_timeout_s,
+                                f"a pose younger than {c.odom_max_age_s:g} s on "
+                                f"{topic_in(c.robots[0], c.pose_topic)} ({c.pose_type}): is the "
+                                f"robot's bringup running?")
         self.transport.wait_for(lambda: all(p.subscriber_count() > 0 for p in self._pubs[:n]),
                                 c.connect_timeout_s,
                                 f"the robot to subscribe {topic_in(c.robots[0], c.cmd_vel_topic)}")
-        with self._lock:
-            self._origin[:n] = self._odom[:n]
-        self._start[:n, :2] = np.asarray(position, dtype=np.float64)
-        self._start[:n, 2] = np.asarray(heading_rad, dtype=np.float64)
-        self._fault = None
+        driven = c.return_to_start and self._placed and n == self._batch
+        if driven:
+            log.info("turtlebot3: driving to the start %s",
+                     self._start_label(position[0], float(heading_rad[0])))
+            self._go_to(position, heading_rad)
+        elif c.prompt:
+            for i in range(n):
+                robot = f" robot {c.robots[i]!r}" if len(c.robots) > 1 else " the robot"
+                self._console.wait_for_enter(
+                    f"put{robot} at {self._start_label(position[i], float(heading_rad[i]))}")
+        if not driven:  # the robot stands at the start: odometry counts from here
+            with self._lock:
+                self._origin[:n] = self._odom[:n]
+            self._start[:n, :2] = position
+            self._start[:n, 2] = heading_rad
+        self._batch = n
+        self._placed = True
+        if self._console is not None:
+            self._console.take_abort()  # a key pressed between trials does not abort the next
         self._armed = True
         self.stop_robots()
         return self.state
@@ -300,16 +449,12 @@ class Turtlebot3Actuator(Actuator):
                                                    c.max_linear_speed_mps)
         active = np.zeros(n, dtype=bool)
         active[ids] = True
+        self._hold = (target, commanded, active)
         try:
             t0 = self.platform.now_s()
             for k in range(self.substeps):
                 self._check()
-                _, theta = self._arena_pose()
-                err = wrap_angle(target - theta)
-                w = heading_rate(err, self.h, gain_per_s=c.heading_gain_per_s,
-                                 max_angular_speed_radps=c.max_angular_speed_radps)
-                v = forward_speed(commanded, err, c.turn_speed)
-                self._publish(np.where(active, v, 0.0), np.where(active, w, 0.0))
+                self._drive(target, commanded, active)
                 self._last_cmd_t = self.platform.now_s()
                 self._moving = True
                 self.transport.sleep_until(t0 + (k + 1) * self.h)

@@ -1,8 +1,8 @@
 """The real sensors read from ROS topics: ``mq3_ros`` and ``windsonic_ros``.
 
 They read what the robot-side node (``hardware/ros1/oslkit_sensor_node.py``) publishes from the
-robot's serial devices, through the run's platform's transport (``platform=ros1``; no
-connection of their own): the latest message on each topic and its age on the ROS clock. The
+robot's serial devices, through the run's platform's transport (``platform=ros1`` or
+``platform=ros2``; no connection of their own): the latest message on each topic and its age on the ROS clock. The
 conversions are ``mq3_serial``'s and ``windsonic_serial``'s (:mod:`.readings`), so the channels
 are the same:
 
@@ -17,6 +17,10 @@ are the same:
 A reading's age is the ROS clock now minus the message's header stamp (when the node read the
 frame; robot and PC clocks must agree, e.g. through chrony), or minus when it arrived here with
 ``use_header_stamp=false``.
+
+With a run folder and ``record_frames`` on, every message is also appended to
+``run_dir/frames/mq3.csv`` / ``windsonic.csv`` with its arrival time and header stamp
+(:mod:`.frame_log`; docs/hardware.md, "Raw frames").
 """
 
 from __future__ import annotations
@@ -38,6 +42,10 @@ log = logging.getLogger(__name__)
 
 #: the message type both topics carry (no custom messages: none need a catkin build)
 MESSAGE_TYPE = "geometry_msgs/Vector3Stamped"
+#: how to start the robot-side node and watch a topic, by ROS version
+_NODE_HINT = {1: "roslaunch hardware/ros1/oslkit_sensors.launch",
+              2: "ros2 launch oslkit_hardware oslkit_sensors.launch.py"}
+_HZ_HINT = {1: "rostopic hz", 2: "ros2 topic hz"}
 
 
 class GasReading(NamedTuple):
@@ -106,7 +114,8 @@ class _TopicSource:
         if transport is None:
             have = getattr(self.platform, "name", None) or type(self.platform).__name__
             raise ConfigError(f"{self.by} reads the ROS topic {config.topic} and needs a ROS "
-                              f"platform: add platform=ros1 (this run has platform={have})")
+                              f"platform: add platform=ros1 (this run has platform={have}), or "
+                              f"platform=ros2 on ROS 2")
         self.transport = transport
         self._lock = threading.Condition()
         self._reading: Any = None
@@ -124,33 +133,43 @@ class _TopicSource:
     def _convert(self, msg: Any) -> Any:
         raise NotImplementedError
 
+    def _message_fields(self, msg: Any, reading: Any) -> tuple:
+        """A message's device columns in the frame file (:mod:`.frame_log`)."""
+        raise NotImplementedError
+
     def _on_message(self, msg: Any) -> None:
         reading = self._convert(msg)
-        stamp = msg.header.stamp.to_sec() if self.config.use_header_stamp else self.clock()
+        header_stamp = self.transport.seconds(msg.header.stamp)  # rospy or ROS 2 Time
+        arrived = self.clock()
+        stamp = header_stamp if self.config.use_header_stamp else arrived
         with self._lock:
             self._reading, self._stamp = reading, stamp
             self._lock.notify_all()
+        self._record_frame(arrived, header_stamp,  # type: ignore[attr-defined]
+                           self._message_fields(msg, reading))
 
     def _subscribe(self) -> None:
         """Subscribe once the transport is connected (before: readings stay NaN)."""
         if self._subscription is not None or not self.transport.connected:
             return
+        self._open_frames()  # type: ignore[attr-defined]
         self._subscription = self.transport.subscribe(self.config.topic, MESSAGE_TYPE,
                                                       self._on_message)
         log.info("%s: reading %s (%s)", self.device, self.config.topic, MESSAGE_TYPE)
         timeout_s = self.config.first_frame_timeout_s
+        ros = getattr(self.transport, "ros_version", 1)
         if timeout_s > 0:
             with self._lock:
                 if not self._lock.wait_for(lambda: self._stamp is not None, timeout_s):
                     raise ServiceError(
                         f"{self.by}: no {MESSAGE_TYPE} message on {self.config.topic} within "
-                        f"{timeout_s:g} s; is the robot-side node running (roslaunch "
-                        f"hardware/ros1/oslkit_sensors.launch) and the {self.device} plugged in? "
-                        f"(rostopic hz {self.config.topic}; hardware/README.md)")
+                        f"{timeout_s:g} s; is the robot-side node running ({_NODE_HINT[ros]}) "
+                        f"and the {self.device} plugged in? ({_HZ_HINT[ros]} "
+                        f"{self.config.topic}; hardware/README.md)")
 
     def reset(self, batch_size: int) -> None:
-        self._subscribe()
         super().reset(batch_size)  # type: ignore[misc]
+        self._subscribe()  # after: messages of the first-message wait belong to this batch
 
     def _fetch(self) -> tuple[Any, Optional[float]]:
         self._subscribe()
@@ -161,6 +180,7 @@ class _TopicSource:
         sub, self._subscription = self._subscription, None
         if sub is not None:
             sub.close()
+        super().close()  # type: ignore[misc]
 
 
 class MQ3RosSensor(_TopicSource, MQ3Reading):
@@ -173,6 +193,9 @@ class MQ3RosSensor(_TopicSource, MQ3Reading):
     def _convert(self, msg: Any) -> GasReading:
         return GasReading(float(msg.vector.x), int(msg.vector.y))
 
+    def _message_fields(self, msg: Any, reading: GasReading) -> tuple:
+        return reading.seq, reading.adc_counts, None  # the node publishes valid frames only
+
 
 class WindSonicRosSensor(_TopicSource, WindSonicReading):
     """The WindSonic from the robot-side node's wind topic, turned into the arena's frame
@@ -183,3 +206,8 @@ class WindSonicRosSensor(_TopicSource, WindSonicReading):
 
     def _convert(self, msg: Any) -> WindReading:
         return WindReading(*reading_from_vector(float(msg.vector.x), float(msg.vector.y)))
+
+    def _message_fields(self, msg: Any, reading: WindReading) -> tuple:
+        # the instrument's speed, units and status stay on the robot (valid frames only)
+        return (reading.direction_deg, reading.speed_mps, float(msg.vector.x),
+                float(msg.vector.y), None, None, None)

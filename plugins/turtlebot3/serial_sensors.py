@@ -15,6 +15,10 @@ through :mod:`.readings`: MQ-3 counts → concentration above the
 baseline (the baseline from the calibration file of ``hardware calibrate-mq3``), and the
 WindSonic's direction turned from its frame into the arena's with the robot's heading and the
 mounting offset, with the robot's own motion added back (``remove_robot_motion``).
+
+With a run folder and ``record_frames`` on, every frame the port delivers, valid or dropped
+(with the reason and its raw bytes), is appended to ``run_dir/frames/mq3.csv`` /
+``windsonic.csv`` (:mod:`.frame_log`; docs/hardware.md, "Raw frames").
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ from typing import Any, Optional
 from oslkit.errors import ConfigError
 from oslkit.extras import require
 
+from .frame_log import RecordingParser
 from .protocols import MQ3Parser, WindSonicParser
+from .protocols.wind_vector import vector_from_reading
 from .readings import MQ3Reading, MQ3ReadingConfig, WindSonicReading, WindSonicReadingConfig
 from .serial_link import SerialLink
 
@@ -73,6 +79,8 @@ class _SerialSource:
     :class:`~.readings.WindSonicReading`): the link, opened when the first batch starts."""
 
     parser_class: Any = None
+    #: the byte a frame starts with (for the raw bytes of each frame in the frame file)
+    frame_start = b"$"
     config: Any
     device: str
 
@@ -98,12 +106,28 @@ class _SerialSource:
 
     def _open(self) -> None:
         if not self.link.is_open:
+            self._open_frames()  # type: ignore[attr-defined]
+            if self.frames is not None:  # type: ignore[attr-defined]
+                self.link.parser = RecordingParser(self.link.parser, self.frame_start,
+                                                   self._on_frame, self._on_drop)
             self.link.open()
             self.link.wait_first_frame(self.config.first_frame_timeout_s)
 
     def reset(self, batch_size: int) -> None:
-        self._open()
         super().reset(batch_size)  # type: ignore[misc]
+        self._open()  # after: frames of the first-frame wait belong to this batch
+
+    def _frame_fields(self, frame: Any) -> tuple:
+        """A valid frame's device columns (:mod:`.frame_log`)."""
+        raise NotImplementedError
+
+    def _on_frame(self, frame: Any, raw: bytes) -> None:  # the reader thread
+        self._record_frame(self.clock(), None, self._frame_fields(frame), raw)  # type: ignore
+
+    def _on_drop(self, reason: str, raw: bytes, status: Any) -> None:  # the reader thread
+        fields = tuple(status if name == "status" else None
+                       for name in self.frame_fields)  # type: ignore[attr-defined]
+        self._record_frame(self.clock(), None, fields, raw, reason)  # type: ignore
 
     def _fetch(self) -> tuple[Any, Optional[float]]:
         self._open()
@@ -111,6 +135,9 @@ class _SerialSource:
 
     def close(self) -> None:
         self.link.close()
+        if isinstance(self.link.parser, RecordingParser):
+            self.link.parser.finish()  # a drop still waiting for its line to end
+        super().close()  # type: ignore[misc]
 
 
 class MQ3SerialSensor(_SerialSource, MQ3Reading):
@@ -121,6 +148,9 @@ class MQ3SerialSensor(_SerialSource, MQ3Reading):
     option = "mq3_serial"
     parser_class = MQ3Parser
 
+    def _frame_fields(self, frame: Any) -> tuple:
+        return frame.seq, frame.adc_counts, frame.status
+
 
 class WindSonicSerialSensor(_SerialSource, WindSonicReading):
     """The WindSonic on a serial port, turned into the arena's frame (channels:
@@ -129,3 +159,9 @@ class WindSonicSerialSensor(_SerialSource, WindSonicReading):
     Config = WindSonicSerialConfig
     option = "windsonic_serial"
     parser_class = WindSonicParser
+    frame_start = b"\x02"  # STX
+
+    def _frame_fields(self, frame: Any) -> tuple:
+        x, y = vector_from_reading(frame.speed_mps, frame.direction_deg)
+        return (frame.direction_deg, frame.speed_mps, x, y, frame.speed, frame.units,
+                frame.status)

@@ -285,3 +285,109 @@ def test_no_command_for_a_while_stops_the_robot(sim_robot, build_actuator):
     done = time.monotonic()
     wait_until(lambda: last_is_zero(robot), timeout=5, what="a zero Twist")
     assert time.monotonic() - done < 0.3 + 0.3
+
+
+# ------------------------------------------------------------------ between and during trials
+class Keys:
+    """The operator's keyboard as a pipe: ``press("a")`` types a line."""
+
+    def __init__(self) -> None:
+        import os
+
+        from oslkit_plugins.turtlebot3.operator import OperatorConsole
+
+        r, w = os.pipe()
+        self._w = os.fdopen(w, "w", buffering=1)
+        self.said: list[str] = []
+
+        class Out:
+            def write(inner, text: str) -> None:
+                self.said.append(text)
+
+            def flush(inner) -> None:
+                pass
+
+        self.console = OperatorConsole(os.fdopen(r), Out()).start()
+
+    def press(self, key: str = "") -> None:
+        self._w.write(key + "\n")
+
+
+def test_return_to_start_drives_to_the_next_start_and_faces_its_heading(sim_robot,
+                                                                       build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns, return_to_start=True, return_speed_mps=0.2,
+                         heading_gain_per_s=4.0, max_angular_speed_radps=1.5)
+    act.reset(np.array([[300.0, 0.0]]), np.array([math.pi]))  # trusted: the first start
+    for _ in range(3):
+        act.apply(one(math.pi / 2, 0.15), np.array([0]))
+    goal, heading = np.array([[320.0, -20.0]]), np.array([math.pi])
+    s = act.reset(goal, heading)
+    assert np.hypot(*(s.position[0] - goal[0])) <= 5 + 1  # within return_tolerance_m (5 cm)
+    assert abs(math.remainder(s.heading_rad[0] - math.pi, 2 * math.pi)) <= math.radians(5) + 0.02
+    wait_until(lambda: last_is_zero(robot), what="a zero Twist after the drive")
+    # the arena frame kept counting from the first start (no re-anchoring at the goal)
+    assert not np.allclose(s.position, goal)
+
+
+def test_the_prompt_waits_for_enter_and_names_the_start(sim_robot, build_actuator):
+    robot = sim_robot()
+    keys = Keys()
+    act = build_actuator(robot.ns, prompt=True,
+                         starts=[{"name": "S1", "position": [640.0, 0.0]}])
+    import oslkit_plugins.turtlebot3.operator as operator
+
+    operator._CONSOLE, saved = keys.console, operator._CONSOLE
+    try:
+        done = threading.Event()
+        threading.Thread(target=lambda: (act.reset(np.array([[640.0, 0.0]]), np.array([math.pi])),
+                                         done.set()), daemon=True).start()
+        wait_until(lambda: keys.said, what="the prompt")
+        assert "S1 = (6.40, 0.00) m facing 180°" in keys.said[-1]
+        assert not done.wait(0.3)  # it waits for the operator
+        keys.press()
+        assert done.wait(10)
+    finally:
+        operator._CONSOLE = saved
+
+
+def test_the_abort_key_ends_the_trial_and_q_stops_the_run(sim_robot, build_actuator):
+    from oslkit.errors import TrialAborted
+    import oslkit_plugins.turtlebot3.operator as operator
+
+    robot = sim_robot()
+    keys = Keys()
+    operator._CONSOLE, saved = keys.console, operator._CONSOLE
+    try:
+        act = build_actuator(robot.ns, operator_keys=True)
+        act.reset(np.array([[300.0, 0.0]]), np.array([0.0]))
+        act.apply(one(0.0, 0.1), np.array([0]))
+        keys.press("a")
+        with pytest.raises(TrialAborted, match="operator aborted"):
+            for _ in range(20):
+                act.apply(one(0.0, 0.1), np.array([0]))
+        wait_until(lambda: last_is_zero(robot), what="a zero Twist")
+        act.reset(np.array([[300.0, 0.0]]), np.array([0.0]))
+        keys.press("q")
+        with pytest.raises(KeyboardInterrupt):
+            for _ in range(20):
+                act.apply(one(0.0, 0.1), np.array([0]))
+        wait_until(lambda: last_is_zero(robot), what="a zero Twist")
+    finally:
+        operator._CONSOLE = saved
+
+
+def test_hold_keeps_driving_while_the_loop_decides_then_stops(sim_robot, build_actuator):
+    robot = sim_robot()
+    act = build_actuator(robot.ns, while_deciding="hold", command_timeout_s=0.2, max_hold_s=1.0)
+    act.reset(np.array([[300.0, 0.0]]), np.array([0.0]))
+    act.apply(one(0.0, 0.1), np.array([0]))
+    done = time.monotonic()
+    n = len(robot.twists)
+    time.sleep(0.6)  # a slow decision: past command_timeout_s, within max_hold_s
+    held = robot.twists[n:]
+    assert held and all(t["v"] > 0 for t in held)
+    wait_until(lambda: last_is_zero(robot), timeout=5, what="the stop after max_hold_s")
+    # max_hold_s counts from the last Twist of the step, one control period (0.1 s) before
+    # apply() returned
+    assert time.monotonic() - done >= 1.0 - 0.1 - 0.05

@@ -165,6 +165,8 @@ class _Subscription:
 class Ros1Transport(Transport):
     """:class:`~.transport.Transport` over rospy; ``by`` names what asked for it in errors."""
 
+    ros_version = 1
+
     def __init__(self, settings: Ros1Settings | None = None, *, by: str = "platform=ros1") -> None:
         self.settings = settings or Ros1Settings()
         self.by = by
@@ -278,3 +280,9 @@ class Ros1Transport(Transport):
 
     def stamp(self) -> Any:
         return self._require().Time.now()
+
+    def stamp_at(self, t_s: float) -> Any:
+        return self._require().Time.from_sec(t_s)
+
+    def seconds(self, stamp: Any) -> float:
+        return float(stamp.to_sec())

@@ -1,8 +1,10 @@
 """One small interface between the robot's components and ROS, whichever ROS it is.
 
 Sensors, the actuator and the platform talk to a :class:`Transport`; :class:`~.ros1.Ros1Transport`
-implements it over rospy (ROS 2 over rclpy is to come). Message types are named as ROS names
-them (``"geometry_msgs/Twist"``), so a component imports no ROS module itself.
+implements it over rospy, :class:`~.ros2.Ros2Transport` over rclpy. Message types are named as
+ROS names them (``"geometry_msgs/Twist"``), so a component imports no ROS module itself; header
+stamps are turned into seconds by :meth:`Transport.seconds` (rospy's ``Time`` and ROS 2's
+``builtin_interfaces/Time`` differ).
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ class Transport(ABC):
 
     #: the poll period of :meth:`sleep_until` on a simulated clock, in wall seconds
     poll_s: float = 0.002
+    #: which ROS this is (1 or 2), for messages that name ROS tools
+    ros_version: int = 1
 
     @property
     @abstractmethod
@@ -89,6 +93,17 @@ class Transport(ABC):
     @abstractmethod
     def stamp(self) -> Any:
         """The clock's current time as a message header stamp."""
+
+    def stamp_at(self, t_s: float) -> Any:
+        """A header stamp (or ``/clock`` time) of ``t_s`` seconds."""
+        raise NotImplementedError
+
+    def seconds(self, stamp: Any) -> float:
+        """A header stamp in seconds (rospy's ``Time.to_sec()``; ROS 2's ``sec``/``nanosec``)."""
+        to_sec = getattr(stamp, "to_sec", None)
+        if to_sec is not None:
+            return float(to_sec())
+        return float(stamp.sec) + float(stamp.nanosec) * 1e-9
 
     @abstractmethod
     def shutdown(self) -> None:
