@@ -26,10 +26,12 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, Optional
 
 import numpy as np
 
+from oslkit.errors import ServiceError, TrialAborted
 from oslkit.interfaces import Sensor
 from oslkit.types import RobotState
 
@@ -52,6 +54,15 @@ def check_ages(config: Any) -> None:
                          f"{config.first_frame_timeout_s}")
 
 
+class OnStale(str, Enum):
+    """What a reading older than ``max_age_s`` does."""
+
+    #: the trial ends ``aborted`` with the reason (:class:`oslkit.errors.TrialAborted`)
+    abort = "abort"
+    #: the value is kept and flagged in the ``*_stale`` channel
+    flag = "flag"
+
+
 @dataclass
 class MQ3ReadingConfig:
     """How MQ-3 counts become a concentration, and how old a reading may be."""
@@ -62,8 +73,11 @@ class MQ3ReadingConfig:
     baseline_counts: float = 100.0
     #: concentration_norm = concentration / this (the simulated mq3's span)
     full_scale_counts: float = 600.0
-    #: a reading older than this (s) is flagged in gas_stale (the sketch sends 10 per second)
+    #: a reading older than this (s) is stale (the sketch sends 10 per second)
     max_age_s: float = 0.5
+    #: a stale reading ends the trial as aborted ("abort"; the turtlebot3 actuator's watchdog
+    #: stops the robot at once), or is only flagged in gas_stale ("flag")
+    on_stale: OnStale = OnStale.abort
     #: wait this long for the first valid reading when the first batch starts; 0: do not wait
     first_frame_timeout_s: float = 5.0
     #: append every frame received to run_dir/frames/mq3.csv (docs/hardware.md, "Raw frames")
@@ -88,9 +102,11 @@ class WindSonicReadingConfig:
     #: wind_v are the air's velocity over the ground; off for a sensor that sits still on a
     #: bench while a simulated robot moves
     remove_robot_motion: bool = True
-    #: a reading older than this (s) is flagged in wind_stale; the default output is 1 Hz
-    #: (configure 4 Hz for a tighter age)
+    #: a reading older than this (s) is stale; the default output is 1 Hz (configure 4 Hz for
+    #: a tighter age)
     max_age_s: float = 1.5
+    #: as the MQ-3's: "abort" the trial, or "flag" the reading in wind_stale
+    on_stale: OnStale = OnStale.abort
     first_frame_timeout_s: float = 5.0
     #: append every frame received to run_dir/frames/windsonic.csv (docs/hardware.md)
     record_frames: bool = True
@@ -147,6 +163,38 @@ class LatestReadingSensor(Sensor):
         self.batch += 1
         self._served = (self.batch, -1)
 
+    def reading_age_s(self) -> float:
+        """The latest reading's age on the run's clock (inf before the first); cheap, for
+        watchdogs in other threads."""
+        _, stamp = self._fetch()
+        return math.inf if stamp is None else max(self.clock() - stamp, 0.0)
+
+    def stale_reason(self) -> Optional[str]:
+        """Why the reading is too old to go on with (``on_stale=abort``), or None."""
+        if self.config.on_stale != OnStale.abort or self.batch < 0:
+            return None
+        age = self.reading_age_s()
+        if age <= self.config.max_age_s:
+            return None
+        return (f"the {self.device} on {self.where} went quiet: its latest reading is "
+                f"{age:.2f} s old (max_age_s {self.config.max_age_s:g})")
+
+    def wait_for_fresh(self) -> None:
+        """Wait (up to ``first_frame_timeout_s``) for a reading younger than ``max_age_s``: a
+        batch after an aborted one starts only with a working sensor; a ServiceError (the run
+        stops) if none comes."""
+        timeout_s = self.config.first_frame_timeout_s
+        if self.config.on_stale != OnStale.abort or timeout_s <= 0:
+            return
+        deadline = time.monotonic() + timeout_s
+        while self.reading_age_s() > self.config.max_age_s:
+            if time.monotonic() > deadline:
+                raise ServiceError(f"{self.by}: no fresh reading from the {self.device} on "
+                                   f"{self.where} within {timeout_s:g} s (first_frame_timeout_s)"
+                                   f"; the last is {self.reading_age_s():.2f} s old: check the "
+                                   f"device and the robot-side node (hardware/README.md)")
+            time.sleep(0.02)
+
     def _open_frames(self) -> None:
         """Open the frame file (once) when the run has a folder and ``record_frames`` is on."""
         if self._frames_opened:
@@ -183,6 +231,10 @@ class LatestReadingSensor(Sensor):
             self._served = (self.batch, int(step))
         age = math.inf if stamp is None else max(self.clock() - stamp, 0.0)
         stale = age > self.config.max_age_s
+        if stale and math.isfinite(age) and self.config.on_stale == OnStale.abort:
+            self._stale = True
+            raise TrialAborted(f"the {self.device} on {self.where} went quiet: its latest "
+                               f"reading is {age:.2f} s old (max_age_s {self.config.max_age_s:g})")
         if stale and not self._stale:
             log.warning("%s on %s: the latest reading is %.2f s old (max_age_s %g); flagged in "
                         "%s", self.device, self.where, age, self.config.max_age_s,

@@ -194,6 +194,11 @@ class Turtlebot3Actuator(Actuator):
         self._last_hold_t = -math.inf
         self._placed = False  # whether the arena pose is known (a first reset happened)
         self._console: Any = None
+        self._fault_type: type[TrialAborted] = OdometryStaleError
+        # the run's real sensors (built before the actuator): the watchdog stops the robot as
+        # soon as one goes quiet, not at the next step's read
+        self._watched = [c for c in (context.components or {}).values()
+                         if callable(getattr(c, "stale_reason", None))]
 
     # ------------------------------------------------------------------ contract support
     @classmethod
@@ -277,10 +282,13 @@ class Turtlebot3Actuator(Actuator):
             if self._fault is None and ages.size and np.max(ages) > c.odom_max_age_s:
                 i = int(np.argmax(ages))
                 self.stop_robots()
+                self._fault_type = OdometryStaleError
                 self._fault = (f"actuator=turtlebot3: the pose on "
                                f"{topic_in(c.robots[i], c.pose_topic)} is {ages[i]:.2f} s old "
                                f"(odom_max_age_s {c.odom_max_age_s:g}); the robot was stopped")
                 log.error("%s", self._fault)
+            elif self._fault is None and self._stale_sensor():
+                continue
             elif self._moving and now - self._last_cmd_t > c.command_timeout_s:
                 if (c.while_deciding == WhileDeciding.hold and self._hold is not None
                         and now - self._last_cmd_t <= c.max_hold_s):
@@ -290,6 +298,18 @@ class Turtlebot3Actuator(Actuator):
                     continue
                 log.debug("turtlebot3: no command for %.2f s; stopping", now - self._last_cmd_t)
                 self.stop_robots()
+
+    def _stale_sensor(self) -> bool:
+        """Stop the robot and flag the fault when a watched sensor went quiet."""
+        for sensor in self._watched:
+            reason = sensor.stale_reason()
+            if reason is not None:
+                self.stop_robots()
+                self._fault_type = TrialAborted
+                self._fault = f"{reason}; the robot was stopped"
+                log.error("turtlebot3: %s", self._fault)
+                return True
+        return False
 
     def _drive(self, target: np.ndarray, commanded: np.ndarray, active: np.ndarray) -> None:
         """One control sub-step toward heading ``target`` at speed ``commanded``."""
@@ -306,7 +326,7 @@ class Turtlebot3Actuator(Actuator):
         stops the run."""
         if self._fault is not None:
             self.stop_robots()
-            raise OdometryStaleError(self._fault)
+            raise self._fault_type(self._fault)
         if self._console is not None:
             if self._console.take_abort():
                 self.stop_robots()

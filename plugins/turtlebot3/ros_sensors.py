@@ -170,6 +170,7 @@ class _TopicSource:
     def reset(self, batch_size: int) -> None:
         super().reset(batch_size)  # type: ignore[misc]
         self._subscribe()  # after: messages of the first-message wait belong to this batch
+        self.wait_for_fresh()  # a trial starts only with a working sensor
 
     def _fetch(self) -> tuple[Any, Optional[float]]:
         self._subscribe()

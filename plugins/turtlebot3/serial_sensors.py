@@ -116,6 +116,7 @@ class _SerialSource:
     def reset(self, batch_size: int) -> None:
         super().reset(batch_size)  # type: ignore[misc]
         self._open()  # after: frames of the first-frame wait belong to this batch
+        self.wait_for_fresh()  # a trial starts only with a working sensor
 
     def _frame_fields(self, frame: Any) -> tuple:
         """A valid frame's device columns (:mod:`.frame_log`)."""

@@ -48,8 +48,10 @@ def _serial_session(make_session, run_dir, gas_port, wind_port, *overrides):
                         "sensor@sensors.anemometer=windsonic_serial",
                         f"sensors.anemometer.port={wind_port}",
                         "sensors.anemometer.first_frame_timeout_s=0",
-                        "sensors.anemometer.remove_robot_motion=false", *overrides,
-                        run_dir=run_dir)
+                        "sensors.anemometer.remove_robot_motion=false",
+                        # the test feeds frames at its own pace: old readings are flagged only
+                        "sensors.chemical.on_stale=flag", "sensors.anemometer.on_stale=flag",
+                        *overrides, run_dir=run_dir)
 
 
 def _write(pair, chunks, seed=0) -> None:

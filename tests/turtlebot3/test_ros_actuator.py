@@ -391,3 +391,31 @@ def test_hold_keeps_driving_while_the_loop_decides_then_stops(sim_robot, build_a
     # max_hold_s counts from the last Twist of the step, one control period (0.1 s) before
     # apply() returned
     assert time.monotonic() - done >= 1.0 - 0.1 - 0.05
+
+
+def test_a_sensor_going_quiet_stops_the_robot_at_once_and_aborts_the_trial(sim_robot,
+                                                                          build_actuator):
+    """The watchdog asks the run's real sensors (stale_reason) between steps, too."""
+    from oslkit.errors import TrialAborted
+
+    class QuietSensor:
+        reason = None
+
+        def stale_reason(self):
+            return self.reason
+
+    robot = sim_robot()
+    sensor = QuietSensor()
+    act = build_actuator(robot.ns)
+    act._watched = [sensor]  # what a run's context gives it: its sensors built before it
+    act.reset(np.array([[300.0, 0.0]]), np.array([0.0]))
+    act.apply(one(0.0, 0.1), np.array([0]))
+    threading.Timer(0.2, lambda: setattr(sensor, "reason", "the MQ-3 on topic /oslkit/gas "
+                                         "went quiet")).start()
+    t0 = time.monotonic()
+    with pytest.raises(TrialAborted, match="MQ-3 on topic /oslkit/gas went quiet; the robot "
+                                           "was stopped"):
+        for _ in range(40):
+            act.apply(one(0.0, 0.1), np.array([0]))
+    assert time.monotonic() - t0 < 0.2 + 0.3
+    wait_until(lambda: last_is_zero(robot), what="a zero Twist")

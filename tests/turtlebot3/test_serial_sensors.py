@@ -6,6 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from oslkit.errors import TrialAborted
+from oslkit_plugins.turtlebot3.readings import OnStale
+
 from oslkit.types import RobotState
 from oslkit_plugins.turtlebot3.protocols import encode_mq3, encode_windsonic
 from oslkit_plugins.turtlebot3.serial_link import DeviceError
@@ -54,10 +57,16 @@ def test_mq3_serial_reads_the_latest_valid_frame_and_counts_drops(pty_pair, buil
     assert out["concentration"][0] == 300.0 and out["concentration_norm"][0] == 0.5
     assert out["gas_age_s"][0] == 0.0 and out["gas_stale"][0] == 0.0
     assert np.isnan(out["concentration_ppm"][0])  # no calibrated gain
-    clock.t += 2.0  # nothing new for 2 s: flagged, value kept
-    out = sensor.read(_state(), 1, IDS)
+    clock.t += 2.0  # nothing new for 2 s: the trial ends (on_stale=abort, the default)
+    with pytest.raises(TrialAborted, match=r"MQ-3 on .*mq3-port went quiet: its latest reading "
+                                           r"is 2.00 s old \(max_age_s 0.5\)"):
+        sensor.read(_state(), 1, IDS)
+    assert "went quiet" in sensor.stale_reason()  # what the actuator's watchdog asks
+    sensor.config.on_stale = OnStale.flag  # or: flagged, value kept
+    out = sensor.read(_state(), 2, IDS)
     assert out["gas_age_s"][0] == 2.0 and out["gas_stale"][0] == 1.0
     assert out["concentration"][0] == 300.0
+    assert sensor.stale_reason() is None
     writer.stop()
 
 
