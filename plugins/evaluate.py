@@ -86,7 +86,7 @@ class EvaluateTask(Task):
         run, run_dir = session.run, session.run_dir
         done = len(getattr(session, "results", []))
         files = "trials.csv, steps.csv" if run.output.records else "trials.csv"
-        where = f" in {run_dir} ({files})" if run_dir else ""
+        where = f" in {run_dir} ({files})" if run_dir and done else ""  # none: none written
         log.warning("%s: %d of %d trials had finished and are kept%s", why, done,
                     run.episode.trials, where)
         if done and run_dir is not None:

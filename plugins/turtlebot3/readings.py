@@ -174,7 +174,7 @@ class LatestReadingSensor(Sensor):
         if self.config.on_stale != OnStale.abort or self.batch < 0:
             return None
         age = self.reading_age_s()
-        if age <= self.config.max_age_s:
+        if age <= self.config.max_age_s or math.isinf(age):  # none yet: not "went quiet"
             return None
         return (f"the {self.device} on {self.where} went quiet: its latest reading is "
                 f"{age:.2f} s old (max_age_s {self.config.max_age_s:g})")

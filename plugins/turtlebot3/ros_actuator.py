@@ -169,12 +169,16 @@ class Turtlebot3Actuator(Actuator):
                               f"{getattr(platform, 'name', '') or type(platform).__name__}: set "
                               f"platform=ros1 or platform=ros2 (or use +setup=turtlebot3)")
         self.platform = platform
-        self.unit_m = context.world.area.unit_m
+        self.area = context.world.area
+        self.unit_m = self.area.unit_m
         self.dt_s = float(context.dt_s)
         self.substeps = max(1, round(self.dt_s * config.control_rate_hz))
         self.h = self.dt_s / self.substeps
         n = len(config.robots)
         self._lock = threading.Lock()
+        # held while a Twist is published and while the watchdog flags a fault: no drive
+        # command can follow the watchdog's zero Twist
+        self._cmd_lock = threading.RLock()
         self._odom = np.full((n, 3), np.nan)       # latest pose (x m, y m, yaw) in odom frame
         self._odom_t = np.full(n, -math.inf)       # when it arrived, on the platform clock
         self._origin = np.zeros((n, 3))            # odom pose at reset
@@ -281,12 +285,10 @@ class Turtlebot3Actuator(Actuator):
                 ages = now - self._odom_t[: self._batch]
             if self._fault is None and ages.size and np.max(ages) > c.odom_max_age_s:
                 i = int(np.argmax(ages))
-                self.stop_robots()
-                self._fault_type = OdometryStaleError
-                self._fault = (f"actuator=turtlebot3: the pose on "
-                               f"{topic_in(c.robots[i], c.pose_topic)} is {ages[i]:.2f} s old "
-                               f"(odom_max_age_s {c.odom_max_age_s:g}); the robot was stopped")
-                log.error("%s", self._fault)
+                self._flag(OdometryStaleError,
+                           f"actuator=turtlebot3: the pose on "
+                           f"{topic_in(c.robots[i], c.pose_topic)} is {ages[i]:.2f} s old "
+                           f"(odom_max_age_s {c.odom_max_age_s:g}); the robot was stopped")
             elif self._fault is None and self._stale_sensor():
                 continue
             elif self._moving and now - self._last_cmd_t > c.command_timeout_s:
@@ -304,22 +306,31 @@ class Turtlebot3Actuator(Actuator):
         for sensor in self._watched:
             reason = sensor.stale_reason()
             if reason is not None:
-                self.stop_robots()
-                self._fault_type = TrialAborted
-                self._fault = f"{reason}; the robot was stopped"
-                log.error("turtlebot3: %s", self._fault)
+                self._flag(TrialAborted, f"{reason}; the robot was stopped")
                 return True
         return False
 
-    def _drive(self, target: np.ndarray, commanded: np.ndarray, active: np.ndarray) -> None:
-        """One control sub-step toward heading ``target`` at speed ``commanded``."""
+    def _flag(self, kind: type[TrialAborted], reason: str) -> None:
+        """The watchdog's stop: the fault first, then the zero Twist, under the command lock,
+        so that a control sub-step already past its check cannot drive after it."""
+        with self._cmd_lock:
+            self._fault_type, self._fault = kind, reason
+            self.stop_robots()
+        log.error("turtlebot3: %s", reason)
+
+    def _drive(self, target: np.ndarray, commanded: np.ndarray, active: np.ndarray,
+               turn_speed: TurnSpeed | None = None) -> None:
+        """One control sub-step toward heading ``target`` at speed ``commanded`` (none once
+        the watchdog has flagged a fault)."""
         c = self.config
         _, theta = self._arena_pose()
         err = wrap_angle(target - theta)
         w = heading_rate(err, self.h, gain_per_s=c.heading_gain_per_s,
                          max_angular_speed_radps=c.max_angular_speed_radps)
-        v = forward_speed(commanded, err, c.turn_speed)
-        self._publish(np.where(active, v, 0.0), np.where(active, w, 0.0))
+        v = forward_speed(commanded, err, turn_speed or c.turn_speed)
+        with self._cmd_lock:
+            if self._fault is None:
+                self._publish(np.where(active, v, 0.0), np.where(active, w, 0.0))
 
     def _check(self) -> None:
         """Before each sub-step: a stale pose or the operator's abort ends the trial; ``q``
@@ -379,33 +390,49 @@ class Turtlebot3Actuator(Actuator):
         t = self.platform.now_s()
         self._armed = True  # the watchdog guards the drive too
         try:
-            while True:
-                self._check()
-                xy, theta = self._arena_pose()
-                d = goal - xy
-                dist = np.hypot(d[:, 0], d[:, 1])
-                there = dist <= tol_units
-                target = np.where(there, heading, np.arctan2(d[:, 1], d[:, 0]))
-                err = wrap_angle(target - theta)
-                if np.all(there & (np.abs(err) <= tol_rad)):
-                    break
-                if self.platform.now_s() > deadline:
-                    raise ServiceError(
-                        f"actuator=turtlebot3: return_to_start did not reach "
-                        f"{self._start_label(goal[0], float(heading[0]))} within "
-                        f"{c.return_timeout_s:g} s ({dist.max() * self.unit_m:.2f} m away); "
-                        f"the robot was stopped")
-                # slow down on the last stretch: no overshoot at 10 Hz
-                speed = np.where(there, 0.0, np.minimum(c.return_speed_mps,
-                                                        dist * self.unit_m / (2 * self.h)))
-                self._drive(target, speed, active)
-                self._last_cmd_t = self.platform.now_s()
-                self._moving = True
-                t += self.h
-                self.transport.sleep_until(t)
+            self._approach(goal, heading, tol_units, tol_rad, active, deadline, t)
+        except TrialAborted as exc:  # between trials there is no trial to abort: stop the run
+            raise ServiceError(f"{exc} (while driving to the next start)") from None
         finally:
             self._armed = False
             self.stop_robots()
+
+    def _approach(self, goal: np.ndarray, heading: np.ndarray, tol_units: float, tol_rad: float,
+                  active: np.ndarray, deadline: float, t: float) -> None:
+        """The drive's control loop (see :meth:`_go_to`)."""
+        c = self.config
+        while True:
+            self._check()
+            xy, theta = self._arena_pose()
+            d = goal - xy
+            dist = np.hypot(d[:, 0], d[:, 1])
+            there = dist <= tol_units
+            target = np.where(there, heading, np.arctan2(d[:, 1], d[:, 0]))
+            err = wrap_angle(target - theta)
+            if np.all(there & (np.abs(err) <= tol_rad)):
+                break
+            if self.platform.now_s() > deadline:
+                raise ServiceError(
+                    f"actuator=turtlebot3: return_to_start did not reach "
+                    f"{self._start_label(goal[0], float(heading[0]))} within "
+                    f"{c.return_timeout_s:g} s ({dist.max() * self.unit_m:.2f} m away); "
+                    f"the robot was stopped")
+            if not self.area.contains(xy).all():
+                raise ServiceError(
+                    f"actuator=turtlebot3: return_to_start left the arena at "
+                    f"({xy[0, 0] * self.unit_m:.2f}, {xy[0, 1] * self.unit_m:.2f}) m on its "
+                    f"way to {self._start_label(goal[0], float(heading[0]))}; the robot "
+                    f"was stopped: put it back by hand")
+            # slow down on the last stretch: no overshoot at 10 Hz
+            speed = np.where(there, 0.0, np.minimum(c.return_speed_mps,
+                                                    dist * self.unit_m / (2 * self.h)))
+            # slower while the goal is off to the side, on the spot beyond 90°: the path
+            # is near the straight line (inside the arena) and cannot orbit the goal
+            self._drive(target, speed, active, TurnSpeed.cosine)
+            self._last_cmd_t = self.platform.now_s()
+            self._moving = True
+            t += self.h
+            self.transport.sleep_until(t)
 
     def reset(self, position: np.ndarray, heading_rad: np.ndarray) -> RobotState:
         """The robots get to these arena poses (operator, own drive, or trusted: see the

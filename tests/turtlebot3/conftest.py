@@ -14,6 +14,8 @@ from oslkit_plugins.world import MapConfig, MapWorld
 from serial_rig import PtyPair
 # the ROS 1 fixtures (a real rosmaster on 127.0.0.1; ros1_fixtures.py, docs/ros.md)
 from ros1_fixtures import ros1_installed, ros_master, ros_node, ros_transport  # noqa: F401
+# the ROS 2 fixtures (every ROS 2 node a subprocess: a process runs one ROS; ros2_fixtures.py)
+from ros2_fixtures import ros2_env, ros2_installed, ros2_node, ros2_process  # noqa: F401
 
 
 @pytest.fixture

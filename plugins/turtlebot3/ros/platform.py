@@ -205,8 +205,9 @@ class RosPlatform(Platform):
         anchor_step, anchor_t = self._anchor
         return anchor_t - self._origin + (step - anchor_step) * self.dt_s
 
-    def wait_for_step(self, step: int) -> None:
-        """Block until step ``step``'s time on the ROS clock; step 0 starts an episode."""
+    def wait_for_step(self, step: int) -> bool:
+        """Block until step ``step``'s time on the ROS clock; step 0 starts an episode.
+        True when the step started late (an overrun: the loop counts it per trial)."""
         transport = self.transport
         if step == 0:
             if transport.uses_sim_time and transport.now_s() == 0.0:
@@ -215,7 +216,7 @@ class RosPlatform(Platform):
             self._anchor = (0, self._origin)
             self.episode_overruns = 0
             self._started = {0: 0.0}
-            return
+            return False
         anchor_step, anchor_t = self._anchor
         due = anchor_t + (step - anchor_step) * self.dt_s
         now = transport.now_s()
@@ -226,10 +227,13 @@ class RosPlatform(Platform):
                 "%s: step %d started %.3f s late (dt_s=%g s); %d overrun(s) this episode",
                 self.label, step, now - due, self.dt_s, self.episode_overruns)
             self._anchor = (step, now)
+            late = True
         else:
             transport.sleep_until(due, stall_s=self.config.clock_timeout_s)
             now = max(due, transport.now_s())
+            late = False
         self._started[step] = now - self._origin
+        return late
 
 
 class Ros1Platform(RosPlatform):
