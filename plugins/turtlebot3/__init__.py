@@ -13,8 +13,13 @@ devices, so the simulated and the real robot share their maths:
   with the robot-side node);
 * :mod:`.serial_sensors`: ``mq3_serial`` and ``windsonic_serial``, the real sensors on serial
   ports (bench mode), over :mod:`.serial_link`;
-* :mod:`.ros`: the ROS transport and the ``ros1`` platform (rospy imported when it is built);
-* :mod:`.cli`: ``python -m oslkit hardware …`` (``calibrate-mq3``, ``log``); the MQ-3
+* :mod:`.ros`: the ROS 1 and ROS 2 transports and the ``ros`` platform (rospy or rclpy imported
+  when it is built);
+* :mod:`.ros_sensors`, :mod:`.ros_actuator`: ``mq3_ros``, ``windsonic_ros`` and the real
+  ``turtlebot3`` over ROS 1 or ROS 2 (:mod:`.ros`), with :mod:`.operator` (the operator's
+  prompts and keys) and :mod:`.arena_file` (the arena layout ``+setup=turtlebot3`` reads);
+  :mod:`.frame_log` writes the raw frames;
+* :mod:`.cli`: ``python -m oslkit hardware …`` (``check``, ``calibrate-mq3``, ``log``); the MQ-3
   calibration file is :mod:`.calibration`.
 
 The arena it drives in is ``+setup=arena`` (``conf/setup/arena.yaml``, docs/arena.md); the
@@ -76,4 +81,5 @@ def _hardware_command(argv: list[str]) -> int:
 @hookimpl
 def register_commands(register):
     register("hardware", _hardware_command,
-             "the robot's sensors on serial ports: calibrate the MQ-3, log readings")
+             "the robot: pre-flight check (topics, clock, devices), calibrate the MQ-3, "
+             "log readings")

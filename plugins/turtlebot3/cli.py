@@ -1,13 +1,16 @@
 """``python -m oslkit hardware …``: the robot's sensors from the command line.
 
 One module per subcommand, listed in :data:`SUBCOMMANDS` (name → module, help): each module
-has ``add_arguments(parser)`` and ``run(args, out) -> int``. A new subcommand (``hardware
-check``) is a module and one line here.
+has ``add_arguments(parser)`` and ``run(args, out) -> int``. A new subcommand is a module and
+one line here.
 
 * ``hardware calibrate-mq3 --port P [--clean-air-s 30] [--reference-ppm X] --out FILE``
   (:mod:`.calibrate`);
 * ``hardware log --device mq3|windsonic --port P [--duration-s S] [--out FILE.csv]``
-  (:mod:`.bench_log`).
+  (:mod:`.bench_log`);
+* ``hardware check [--seconds 3] [--master-uri URI] [--mq3-port P] [--windsonic-port P]
+  [--calibration FILE] [--no-ros] [--json]`` (:mod:`.check`): the pre-flight check before a
+  session on the robot (exit 0: every required item passed; 1: something required is missing).
 """
 
 from __future__ import annotations
@@ -24,13 +27,16 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "calibrate-mq3": (".calibrate", "measure the MQ-3's clean-air baseline and its gain against "
                                     "a reference; write the YAML file mq3_serial reads"),
     "log": (".bench_log", "print (or write as CSV) a serial sensor's readings and drop counters"),
+    "check": (".check", "the pre-flight check before a session on the robot: the ROS master, "
+                        "topic rates and ages, the clocks, serial devices, the MQ-3 calibration "
+                        "(exit 1 when a required item fails)"),
 }
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     parser = argparse.ArgumentParser(
         prog="python -m oslkit hardware",
-        description="The robot's sensors on serial ports (bench mode); see docs/hardware.md.")
+        description="The robot's sensors and its ROS connection; see docs/hardware.md.")
     sub = parser.add_subparsers(dest="subcommand", required=True, metavar="SUBCOMMAND")
     modules = {}
     for name, (module, text) in SUBCOMMANDS.items():
