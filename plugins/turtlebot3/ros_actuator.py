@@ -498,7 +498,7 @@ class Turtlebot3Actuator(Actuator):
         active[ids] = True
         self._hold = (target, commanded, active)
         try:
-            t0 = self.platform.now_s()
+            t0 = self._step_start()
             for k in range(self.substeps):
                 self._check()
                 self._drive(target, commanded, active)
@@ -510,6 +510,14 @@ class Turtlebot3Actuator(Actuator):
             self.stop_robots()
             raise
         return self.state
+
+    def _step_start(self) -> float:
+        """The step's start on the platform's clock: the paced platform's schedule (so that the
+        last sub-step ends when the next step is due, and lateness does not add up step after
+        step), or now when apply() runs off the schedule (more than a sub-step since)."""
+        now = self.platform.now_s()
+        start = getattr(self.platform, "step_start_s", None)
+        return start if start is not None and 0 <= now - start <= self.h else now
 
     def predict(self, state: RobotState, command: Command, steps: int = 1) -> RobotState:
         """The arcs the controller would drive (``unicycle``'s maths at this control rate)."""

@@ -16,6 +16,7 @@ only); ``platform=ros2`` is ``conf/platform/ros2.yaml``, ``ros`` with ``version:
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, Optional
@@ -149,6 +150,9 @@ class RosPlatform(Platform):
         self.overruns = 0
         #: the overruns of the current episode
         self.episode_overruns = 0
+        #: when the current step started on the ROS clock (its due time, or later if it overran):
+        #: the actuator paces its control sub-steps from here, so they end when the next is due
+        self.step_start_s = -math.inf
         self._origin = 0.0      # ROS time of the episode's step 0
         self._anchor = (0, 0.0)  # (step, ROS time) the schedule counts from
         self._started: dict[int, float] = {}  # time_s of the episode's steps that started
@@ -216,6 +220,7 @@ class RosPlatform(Platform):
             self._anchor = (0, self._origin)
             self.episode_overruns = 0
             self._started = {0: 0.0}
+            self.step_start_s = self._origin
             return False
         anchor_step, anchor_t = self._anchor
         due = anchor_t + (step - anchor_step) * self.dt_s
@@ -233,6 +238,9 @@ class RosPlatform(Platform):
             now = max(due, transport.now_s())
             late = False
         self._started[step] = now - self._origin
+        # the schedule's time, not when the wait returned: the actuator's sub-steps then end
+        # when the next step is due, and the loop's own milliseconds do not add up step by step
+        self.step_start_s = now if late else due
         return late
 
 
