@@ -197,6 +197,8 @@ def main(args: Optional[List[str]] = None) -> int:
         pass
     finally:
         executor.shutdown(timeout_sec=1.0)
+        # a spin thread still inside rclpy at exit aborts the process (std::terminate)
+        spinner.join(timeout=5.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -152,6 +152,11 @@ class _TopicSource:
         """Subscribe once the transport is connected (before: readings stay NaN)."""
         if self._subscription is not None or not self.transport.connected:
             return
+        if self.transport.uses_sim_time and self.transport.now_s() == 0.0:
+            # ROS time is 0 until the first /clock, which ROS 2's discovery may bring after
+            # the node's topics: wait for it, so that every frame's arrival time is on it
+            self.transport.sleep_until(1e-9, stall_s=getattr(
+                getattr(self.platform, "config", None), "clock_timeout_s", 5.0))
         self._open_frames()  # type: ignore[attr-defined]
         self._subscription = self.transport.subscribe(self.config.topic, MESSAGE_TYPE,
                                                       self._on_message)

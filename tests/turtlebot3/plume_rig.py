@@ -2,10 +2,16 @@
 simulated Turtlebot3's pose, written as WindSonic and MQ-3 serial frames into pseudo-terminals.
 
 ``python plume_rig.py --mq3 PATH --windsonic PATH [--start X Y HEADING_DEG] [--ns NS]
-[--mq3-hz 10] [--windsonic-hz 4] [--log FILE] [OVERRIDE …]``
+[--mq3-hz 10] [--windsonic-hz 4] [--log FILE] [--ros 1|2] [--domain-id N] [--localhost-only]
+[OVERRIDE …]``
 
-A ROS 1 node of its own (a subprocess: rospy runs one node per process) that follows ``/clock``
-(``use_sim_time``) and subscribes ``/odom`` of the simulated base (``sim_turtlebot.py``). The
+A ROS node of its own (a subprocess: rospy runs one node per process, and a process runs one
+ROS) that follows ``/clock`` (``use_sim_time``) and subscribes ``/odom`` of the simulated base
+(``sim_turtlebot.py``), through the transport interface (``Ros1Transport`` or
+``Ros2Transport``). ``--ros 1`` (default) finds the master in ``ROS_MASTER_URI``; ``--ros 2``
+joins the domain ``--domain-id`` (default: ``ROS_DOMAIN_ID``) with the discovery range the
+environment gives, or localhost only with ``--localhost-only`` (the tests' ROS 2 environment
+already says so: ros2_fixtures.py). The
 base starts at odom (0, 0, 0), which stands at the arena pose ``--start`` (map units and degrees;
 default the arena's first start S1 = (640, 0) facing the fan, 180°): odom x is the robot's
 forward axis at the start, so there odom +x is arena −x. The rig knows the robot's true pose from
@@ -54,7 +60,9 @@ from oslkit.interfaces import BuildContext
 from oslkit.session import Session
 from oslkit.types import RobotState
 from oslkit_plugins.turtlebot3.protocols import encode_mq3, encode_windsonic
-from oslkit_plugins.turtlebot3.ros import Ros1Settings, Ros1Transport
+from oslkit_plugins.turtlebot3.ros import (Ros1Settings, Ros1Transport, Ros2Settings,
+                                           Ros2Transport)
+from oslkit_plugins.turtlebot3.ros.transport import Transport
 from oslkit_plugins.turtlebot3.sim_base import topic_in
 
 #: the MQ-3 reader sketch's banner after a reset (a comment line: neither a frame nor a drop)
@@ -170,6 +178,12 @@ def main() -> int:
     parser.add_argument("--windsonic-hz", type=float, default=4.0)
     parser.add_argument("--seed", type=int, default=0, help="the sensors' noise")
     parser.add_argument("--log", default="", help="append one JSON line per sample here")
+    parser.add_argument("--ros", type=int, choices=(1, 2), default=1, help="ROS 1 or ROS 2")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS 2: the domain (default: ROS_DOMAIN_ID, else 0)")
+    parser.add_argument("--localhost-only", action="store_true", default=None,
+                        help="ROS 2: discover nodes on this machine only (default: as the "
+                             "environment says)")
     parser.add_argument("overrides", nargs="*", help="more overrides for the +setup=arena config")
     args = parser.parse_args()
 
@@ -180,14 +194,22 @@ def main() -> int:
     rig = Rig(list(args.overrides), tuple(args.start), args.mq3_hz, args.windsonic_hz, args.seed)
     rig.plume.concentration(np.array([[0.0, 0.0]]), 0)  # the warm-up, before the clock matters
 
-    transport = Ros1Transport(Ros1Settings(node_name="plume_rig", use_sim_time=True),
-                              by="the plume rig")
+    transport: Transport
+    if args.ros == 2:
+        transport = Ros2Transport(Ros2Settings(node_name="plume_rig", use_sim_time=True,
+                                               ros_domain_id=args.domain_id,
+                                               localhost_only=args.localhost_only),
+                                  by="the plume rig")
+    else:
+        transport = Ros1Transport(Ros1Settings(node_name="plume_rig", use_sim_time=True),
+                                  by="the plume rig")
     transport.connect()
     poses = PoseHistory()
 
     def on_odom(msg: Any) -> None:
         p = msg.pose.pose
-        poses.add(msg.header.stamp.to_sec(), p.position.x, p.position.y, _yaw(p.orientation))
+        poses.add(transport.seconds(msg.header.stamp), p.position.x, p.position.y,
+                  _yaw(p.orientation))
 
     transport.subscribe(topic_in(args.ns, "/odom"), "nav_msgs/Odometry", on_odom)
     fds = {name: os.open(path, os.O_RDWR | os.O_NOCTTY)

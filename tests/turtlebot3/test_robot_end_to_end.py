@@ -15,10 +15,22 @@ simulated Turtlebot3 → ``/odom`` → the sensor rig → serial bytes, on a rea
 * ``python -m oslkit +experiment=arena_moth +setup=turtlebot3 …`` in a subprocess, as a user
   runs it, with ``platform.use_sim_time=true``.
 
-The five-trial run is made once (``arena_run``) and looked at by two tests. The faults run the
-same way: SIGTERM and Ctrl-C mid-trial, odometry that stops, the geofence and no master. Time
-runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time; ``OSLKIT_E2E_LAG_WALL_S`` (0.25 s) is
-the wall-clock latency the chain's age limits allow for (see ``LAG_WALL_S``).
+**ROS 2** (issue 11: "the same chain on ROS 2 with rclpy and discovery limited to localhost"):
+the five-trial run is made on both ROS versions (``ros1``/``ros2`` in its tests' ids), and the
+SIGTERM test too with ``OSLKIT_E2E_ROS2_SIGTERM=1`` (``ros2-SIGTERM``: ~20 s more, so on
+request). On ROS 2 there is no master: every process (the base ``--ros 2``, the robot-side
+node's ROS 2 front-end ``hardware/ros2/oslkit_sensor_node.py`` with ``use_sim_time:=true``, the
+rig ``--ros 2``, oslkit with ``hardware.ros=2 platform.ros_domain_id=ID
+platform.localhost_only=true``) joins a random domain of the run's own with discovery on
+localhost only (the environment of ros2_fixtures.py); this process, which runs ROS 1, never
+imports rclpy. Skipped, with the install command, where rclpy is not installed. ROS 2's chain
+takes about half a core more than ROS 1's (each node's ``/clock`` subscription at 500 Hz).
+
+The five-trial run is made once per ROS (``arena_run``) and looked at by two tests. The faults
+run the same way on ROS 1: SIGTERM and Ctrl-C mid-trial, odometry that stops, the geofence and
+no master. Time runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time;
+``OSLKIT_E2E_LAG_WALL_S`` (0.25 s) is the wall-clock latency the chain's age limits allow for
+(see ``LAG_WALL_S``; raise it on a loaded machine).
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ import csv
 import json
 import math
 import os
+import random
 import shutil
 import signal
 import subprocess
@@ -38,13 +51,15 @@ from typing import Any, Callable, Iterator, Optional
 
 import pytest
 
+from ros2_fixtures import DOMAIN_IDS
 from sensor_node_rig import SensorNodeProcess, wait_until
-from serial_rig import PtyPair
+from serial_rig import TIMEOUT_S, PtyPair
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 SIM = HERE / "sim_turtlebot.py"
 RIG = HERE / "plume_rig.py"
+NODE2 = REPO / "hardware" / "ros2" / "oslkit_sensor_node.py"
 #: /clock's speed-up over wall time
 RATE = float(os.environ.get("OSLKIT_E2E_CLOCK_RATE", "20"))
 #: the wall-clock latency the chain may add (rig → pty → node → topic → oslkit; /odom) on a
@@ -63,6 +78,9 @@ WATCHDOG_S = _sim_s(0.5)
 #: the MQ-3's and the WindSonic's max_age_s (defaults 0.5 s and 1.5 s: a stale reading aborts
 #: the trial), in sim seconds
 GAS_AGE_S, WIND_AGE_S = _sim_s(0.5), _sim_s(1.5)
+#: ROS 2: how long (wall seconds) oslkit waits for the first sensor messages and /clock, for
+#: the seconds that DDS discovery may take (see ``Chain.ros_args``)
+ROS2_STARTUP_S = 15.0
 OUTCOMES = {"success", "timeout", "out_of_bounds", "aborted"}
 ARENA = REPO / "hardware" / "arena.yaml"
 S1 = (640.0, 0.0, 180.0)
@@ -82,10 +100,10 @@ def _stop(proc: Optional[subprocess.Popen], sig: int = signal.SIGTERM, timeout: 
 class SimBase:
     """``sim_turtlebot.py --clock RATE`` and every Twist it received: (wall time, v, w, sim t)."""
 
-    def __init__(self, env: dict[str, str], log: Any) -> None:
-        self.proc = subprocess.Popen([sys.executable, str(SIM), "--clock", str(RATE)], env=env,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log,
-                                     text=True, bufsize=1)
+    def __init__(self, env: dict[str, str], log: Any, ros: int = 1) -> None:
+        self.proc = subprocess.Popen([sys.executable, str(SIM), "--clock", str(RATE), "--ros",
+                                      str(ros)], env=env, stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=log, text=True, bufsize=1)
         self.twists: list[tuple[float, float, float, float]] = []
         self.events: list[dict] = []
         self.ready = threading.Event()
@@ -137,13 +155,14 @@ class Rig:
 
     def __init__(self, env: dict[str, str], mq3: PtyPair, windsonic: PtyPair,
                  start: tuple[float, float, float], log_path: Path, err: Any,
-                 cache_dir: Path) -> None:
+                 cache_dir: Path, ros: int = 1) -> None:
         self.log_path = log_path
         self.err_path = Path(err.name)
         self.proc = subprocess.Popen(
             [sys.executable, str(RIG), "--mq3", str(mq3.writer_path), "--windsonic",
              str(windsonic.writer_path), "--start", *(str(v) for v in start), "--log",
-             str(log_path), f"cache_dir={cache_dir}"],
+             str(log_path), "--ros", str(ros), *_rig_ros2_args(env, ros),
+             f"cache_dir={cache_dir}"],
             env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=err, text=True, bufsize=1)
         line = self.proc.stdout.readline().strip()  # READY, or "" when it died
@@ -160,15 +179,55 @@ class Rig:
         _stop(self.proc)
 
 
+def _rig_ros2_args(env: dict[str, str], ros: int) -> list[str]:
+    # the domain and the discovery range as arguments too (the environment says the same)
+    return ["--domain-id", env["ROS_DOMAIN_ID"], "--localhost-only"] if ros == 2 else []
+
+
+def ros2_environ(env: dict[str, str], folder: Path) -> dict[str, str]:
+    """``env`` for one run's ROS 2 processes, as ros2_fixtures.py's ``ros2_env``: a random
+    ``ROS_DOMAIN_ID`` of the run's own, discovery on localhost only, ROS's files in ``folder``."""
+    from oslkit_plugins.turtlebot3.ros.ros2 import discovery_environment
+
+    env = dict(env)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.update(discovery_environment(True, env))
+    env.update(ROS_DOMAIN_ID=str(random.choice(DOMAIN_IDS)), PYTHONUNBUFFERED="1",
+               ROS_LOG_DIR=str(folder / "ros-log"), ROS_HOME=str(folder / "ros-home"))
+    return env
+
+
+class Ros2SensorNode:
+    """``hardware/ros2/oslkit_sensor_node.py`` (the robot-side node's ROS 2 front-end) with
+    ``params`` as ROS 2 parameters, on the ROS clock (``use_sim_time``), in ``env``'s domain."""
+
+    def __init__(self, env: dict[str, str], name: str, log_path: Path, **params: Any) -> None:
+        args = ["--ros-args", "-r", f"__node:={name}"]
+        for k, v in {**params, "use_sim_time": "true"}.items():
+            args += ["-p", f"{k}:={v}"]
+        self.log_path = log_path
+        self._log = open(log_path, "wb")
+        self.proc = subprocess.Popen([sys.executable, str(NODE2), *args], env=env,
+                                     stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT)
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")[-4000:]
+
+    def stop(self) -> None:
+        _stop(self.proc, timeout=TIMEOUT_S)  # SIGTERM: the node shuts down cleanly
+        self._log.close()
+
+
 class Chain:
     """The robot's side of the chain, running (master, base, ptys, node, rig), and oslkit's run
-    on it. ``make_pty(name)`` gives a socat pty pair (the ``pty_pair`` fixture's, or the
-    module's)."""
+    on it, on ROS ``ros`` (2: no master, a domain of the run's own on localhost).
+    ``make_pty(name)`` gives a socat pty pair (the ``pty_pair`` fixture's, or the module's)."""
 
     def __init__(self, folder: Path, env: dict[str, str], make_pty: Callable[[str], PtyPair],
-                 start: tuple[float, float, float] = S1, deadman_timeout_s: float = 0.5) -> None:
-        from oslkit_plugins.turtlebot3.ros.master import LocalMaster
-
+                 start: tuple[float, float, float] = S1, deadman_timeout_s: float = 0.5,
+                 ros: int = 1) -> None:
+        self.ros = ros
         self.folder, self.cache_dir = folder, Path(env["OSLKIT_CACHE_DIR"])
         self.procs: list[Any] = []
         self._files: list[Any] = []
@@ -177,21 +236,33 @@ class Chain:
         self.out_path, self.err_path = folder / "oslkit.out", folder / "oslkit.err"
         self.wall_s = math.nan
         self.base: Optional[SimBase] = None
+        self.master: Any = None
         try:
-            self.master = LocalMaster(ros_home=folder / "ros").start()
-            self.procs.append(self.master)
-            self.env = self.master.env(env)
+            if ros == 2:
+                self.env = ros2_environ(env, folder)
+            else:
+                from oslkit_plugins.turtlebot3.ros.master import LocalMaster
+
+                self.master = LocalMaster(ros_home=folder / "ros").start()
+                self.procs.append(self.master)
+                self.env = self.master.env(env)
             self.env["PYTHONUNBUFFERED"] = "1"
-            # the base first: with --clock it sets /use_sim_time, which the node reads at start
-            self.base = SimBase(self.env, self._log("base.log"))
+            # the base first: with --clock it sets /use_sim_time (ROS 1), which the node reads
+            # at start; ROS 2's node has its own use_sim_time parameter
+            self.base = SimBase(self.env, self._log("base.log"), ros)
             self.procs.append(self.base)
             mq3, windsonic = make_pty("mq3"), make_pty("windsonic")
-            self.node = SensorNodeProcess(self.master, "oslkit_sensors", folder / "node.log",
-                                          windsonic_port=windsonic.port, mq3_port=mq3.port,
-                                          deadman_timeout_s=deadman_timeout_s)
+            params = dict(windsonic_port=windsonic.port, mq3_port=mq3.port,
+                          deadman_timeout_s=deadman_timeout_s)
+            if ros == 2:
+                self.node = Ros2SensorNode(self.env, "oslkit_sensors", folder / "node.log",
+                                           **params)
+            else:
+                self.node = SensorNodeProcess(self.master, "oslkit_sensors",
+                                              folder / "node.log", **params)
             self.procs.append(self.node)
             self.rig = Rig(self.env, mq3, windsonic, start, folder / "rig.jsonl",
-                           self._log("rig.err"), self.cache_dir)
+                           self._log("rig.err"), self.cache_dir, ros)
             self.procs.append(self.rig)
         except BaseException:
             self.close()
@@ -201,9 +272,23 @@ class Chain:
         self._files.append(open(self.folder / name, "wb"))
         return self._files[-1]
 
+    def ros_args(self) -> list[str]:
+        """Where oslkit's node finds the others: the run's master (ROS 1), or ROS 2 and the
+        run's domain on localhost."""
+        if self.ros == 2:
+            # DDS discovery (Fast DDS, localhost) often takes ~3 s of wall time to match a
+            # publisher of another process; the first message's and the first /clock's waits
+            # (5 s by default) get more, for a loaded machine
+            startup = [f"sensors.{slot}.first_frame_timeout_s={ROS2_STARTUP_S}"
+                       for slot in ("chemical", "anemometer")]
+            return ["hardware.ros=2", f"platform.ros_domain_id={self.env['ROS_DOMAIN_ID']}",
+                    "platform.localhost_only=true", f"platform.clock_timeout_s={ROS2_STARTUP_S}",
+                    *startup]
+        return [f"platform.master_uri={self.master.uri}"]
+
     def args(self, *overrides: str, trials: int = 5) -> list[str]:
         return ["+experiment=arena_moth", "+setup=turtlebot3", "hardware.prompt=false",
-                "hardware.return_to_start=true", f"platform.master_uri={self.master.uri}",
+                "hardware.return_to_start=true", *self.ros_args(),
                 "platform.use_sim_time=true", f"hydra.run.dir={self.run_dir}",
                 f"cache_dir={self.cache_dir}", f"episode.trials={trials}",
                 "output.progress=false", f"actuator.odom_max_age_s={WATCHDOG_S}",
@@ -298,14 +383,26 @@ def _need_socat() -> None:
         pytest.skip("socat is not installed: apt-get install socat (.ci/run does)")
 
 
+#: the ROS versions of the parametrized chains (``ros1``, ``ros2`` in the test ids)
+ROS_VERSIONS = [pytest.param(1, id="ros1"), pytest.param(2, id="ros2")]
+
+
+def _need_ros(request: pytest.FixtureRequest, ros: int) -> None:
+    """Skips, with the install command, where that ROS is not installed."""
+    request.getfixturevalue("ros2_installed" if ros == 2 else "ros1_installed")
+
+
 @pytest.fixture
-def chain(ros1_installed, pty_pair, cli_environ, tmp_path) -> Iterator[Callable[..., Chain]]:
-    """``chain(start=S1, deadman_timeout_s=0.5)`` → the running robot side (stopped at the end)."""
+def chain(request, pty_pair, cli_environ, tmp_path) -> Iterator[Callable[..., Chain]]:
+    """``chain(start=S1, deadman_timeout_s=0.5)`` → the running robot side (stopped at the end),
+    on ROS 1, or on the ROS that an indirect parameter names (1 or 2)."""
+    ros = getattr(request, "param", 1)
+    _need_ros(request, ros)
     _need_socat()
     made: list[Chain] = []
 
     def _make(start: tuple[float, float, float] = S1, deadman_timeout_s: float = 0.5) -> Chain:
-        made.append(Chain(tmp_path, cli_environ, pty_pair, start, deadman_timeout_s))
+        made.append(Chain(tmp_path, cli_environ, pty_pair, start, deadman_timeout_s, ros))
         return made[-1]
 
     yield _make
@@ -314,12 +411,14 @@ def chain(ros1_installed, pty_pair, cli_environ, tmp_path) -> Iterator[Callable[
 
 
 # ----------------------------------------------------------------------------- the whole run
-@pytest.fixture(scope="module")
-def arena_run(ros1_installed, cache_dir, tmp_path_factory) -> Iterator[Chain]:
+@pytest.fixture(scope="module", params=ROS_VERSIONS)
+def arena_run(request, cache_dir, tmp_path_factory) -> Iterator[Chain]:
     """``+experiment=arena_moth +setup=turtlebot3``, five trials, over the whole chain: one
-    run, which the tests below look at from two sides."""
+    run per ROS version, which the tests below look at from two sides."""
+    ros = request.param
+    _need_ros(request, ros)
     _need_socat()
-    folder = tmp_path_factory.mktemp("arena-run")
+    folder = tmp_path_factory.mktemp(f"arena-run-ros{ros}")
     env = dict(os.environ)  # as tests/conftest.py's cli_env: UTF-8, the test cache, no colour
     env.update(PYTHONIOENCODING="utf-8", OSLKIT_CACHE_DIR=str(cache_dir), NO_COLOR="1",
                PYTHONUNBUFFERED="1")
@@ -329,7 +428,7 @@ def arena_run(ros1_installed, cache_dir, tmp_path_factory) -> Iterator[Chain]:
         pairs.append(PtyPair(folder, name))
         return pairs[-1]
 
-    c = Chain(folder, env, make_pty)
+    c = Chain(folder, env, make_pty, ros=ros)
     try:
         c.start_oslkit()
         c.rc = c.wait_oslkit()
@@ -347,8 +446,8 @@ def test_arena_moth_runs_its_five_trials_through_the_whole_chain(arena_run):
     trials = c.trials()
     outcomes = [t["outcome"] for t in trials]
     span = c.sim_span_s()
-    print(f"\narena_moth over the chain at {RATE:g}x: {c.wall_s:.1f} s wall for "
-          f"{span:.0f} s of sim time; outcomes {outcomes}; "
+    print(f"\narena_moth over the chain on ROS {c.ros} at {RATE:g}x: {c.wall_s:.1f} s wall "
+          f"for {span:.0f} s of sim time; outcomes {outcomes}; "
           f"{outcomes.count('success')}/{len(outcomes)} success")
     assert len(trials) == 5, out
     assert set(outcomes) <= OUTCOMES, outcomes
@@ -435,8 +534,17 @@ def _zero_after(c: Chain, wall_t: float, timeout_s: float) -> tuple[float, float
     return zeros()[0]
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)],
-                         ids=["SIGTERM", "Ctrl-C"])
+#: ROS 2's SIGTERM run costs ~15–25 s more (ROS 2's whole share of the file's time, by the
+#: issue, is ~40 s, the five-trial run ~25–30 s of it): on request only
+ROS2_SIGTERM = os.environ.get("OSLKIT_E2E_ROS2_SIGTERM", "") not in ("", "0")
+
+
+@pytest.mark.parametrize("chain, sig, status", [
+    pytest.param(1, signal.SIGTERM, 143, id="SIGTERM"),
+    pytest.param(1, signal.SIGINT, 130, id="Ctrl-C"),
+    pytest.param(2, signal.SIGTERM, 143, id="ros2-SIGTERM", marks=pytest.mark.skipif(
+        not ROS2_SIGTERM, reason="ROS 2's SIGTERM run (~20 s): OSLKIT_E2E_ROS2_SIGTERM=1 "
+                                 "runs it"))], indirect=["chain"])
 def test_a_signal_mid_trial_stops_the_robot_and_keeps_the_finished_trials(chain, sig, status):
     # the node's dead-man far away: a zero Twist within the test's limit is oslkit's own
     c = chain(deadman_timeout_s=60.0)
@@ -446,8 +554,8 @@ def test_a_signal_mid_trial_stops_the_robot_and_keeps_the_finished_trials(chain,
     c.oslkit.send_signal(sig)
     zero = _zero_after(c, sent, timeout_s=5.0)
     rc = c.wait_oslkit(timeout_s=60)
-    print(f"\n{signal.Signals(sig).name}: zero Twist {zero[0] - sent:.3f} s (wall) after the "
-          f"signal; exit {rc}")
+    print(f"\nROS {c.ros}, {signal.Signals(sig).name}: zero Twist {zero[0] - sent:.3f} s "
+          f"(wall) after the signal; exit {rc}")
     assert rc == status, c.output()
     assert zero[0] - sent < 1.0
     # nothing moves the robot afterwards
