@@ -27,8 +27,8 @@ imports rclpy. Skipped, with the install command, where rclpy is not installed. 
 takes about half a core more than ROS 1's (each node's ``/clock`` subscription at 500 Hz).
 
 The five-trial run is made once per ROS (``arena_run``) and looked at by two tests. The faults
-run the same way on ROS 1: SIGTERM and Ctrl-C mid-trial, odometry that stops, the geofence and
-no master. Time runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time;
+run the same way on ROS 1: SIGTERM and Ctrl-C mid-trial, odometry that stops, the geofence, no
+master, the operator's abort key, a serial port that closes, the master going away. Time runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time;
 ``OSLKIT_E2E_LAG_WALL_S`` (0.25 s) is the wall-clock latency the chain's age limits allow for
 (see ``LAG_WALL_S``; raise it on a loaded machine).
 """
@@ -252,6 +252,7 @@ class Chain:
             self.base = SimBase(self.env, self._log("base.log"), ros)
             self.procs.append(self.base)
             mq3, windsonic = make_pty("mq3"), make_pty("windsonic")
+            self.ptys = {"mq3": mq3, "windsonic": windsonic}
             params = dict(windsonic_port=windsonic.port, mq3_port=mq3.port,
                           deadman_timeout_s=deadman_timeout_s)
             if ros == 2:
@@ -594,11 +595,9 @@ def test_c_odometry_that_stops_aborts_the_trial_and_stops_the_robot(chain, comes
         assert rc == 3, c.output()
         assert len(trials) == 1
         assert "pose" in c.output() and "/odom" in c.output()
-        # nothing moves the robot afterwards, but for one stray control period: the actuator's
-        # loop may publish the sub-step it had checked before the watchdog's zero (a race,
-        # reported), and stops the robot at its next check
-        stray = [t for t in c.base.snapshot() if t[0] > zero[0] and not is_zero(t)]
-        assert all(t[3] - zero[3] < 1.0 for t in stray), (zero, stray)
+        # nothing moves the robot after the watchdog's zero: the fault is flagged and the zero
+        # sent under the lock every drive command takes
+        assert not [t for t in c.base.snapshot() if t[0] > zero[0] and not is_zero(t)]
     assert is_zero(c.base.snapshot()[-1])
 
 
@@ -648,3 +647,62 @@ def test_e_no_master_is_one_line_naming_where_to_set_it(ros1_installed, cli_envi
         "platform.master_uri" in errors[0], errors
     assert not (tmp_path / "run" / "trials.csv").exists()  # nothing ran, and none is named
     assert "trials.csv" not in said, said
+
+
+def test_f_the_operators_abort_key_ends_the_trial_and_the_run_goes_on(chain):
+    """``a`` Enter on oslkit's standard input (hardware.operator_keys, on in the setup)."""
+    c = chain()
+    c.start_oslkit(trials=2)
+    _wait_mid_trial(c, trial=0, step=3)
+    pressed = time.monotonic()
+    c.oslkit.stdin.write(b"a\n")
+    c.oslkit.stdin.flush()
+    zero = _zero_after(c, pressed, timeout_s=5.0)
+    rc = c.wait_oslkit(timeout_s=120)
+    trials = c.trials()
+    assert rc == 0, c.output()
+    assert trials[0]["outcome"] == "aborted", trials
+    assert trials[0]["reason"] == "the operator aborted the trial (a, Enter)", trials[0]
+    assert len(trials) == 2 and trials[1]["outcome"] != "aborted", trials
+    assert zero[0] - pressed < 1.0
+    summary = (c.run_dir / "summary.md").read_text()
+    assert "| aborted |" in summary.splitlines()[0] + " |"  # counted, left out of the rates
+
+
+def test_g_a_serial_port_that_closes_stops_the_robot_and_the_run(chain):
+    """The MQ-3's USB adapter unplugged mid-trial: the node loses the port, the gas topic goes
+    quiet, the actuator's watchdog stops the robot and the trial ends aborted; the next trial
+    waits for a fresh reading, which never comes: the run stops (exit 3), the trials kept."""
+    c = chain()
+    c.start_oslkit("sensors.chemical.first_frame_timeout_s=1", trials=2)
+    _wait_mid_trial(c, trial=0, step=3)
+    unplugged = time.monotonic()
+    c.ptys["mq3"].close()
+    zero = _zero_after(c, unplugged, timeout_s=10.0)
+    rc = c.wait_oslkit(timeout_s=120)
+    trials = c.trials()
+    print(f"\nMQ-3 unplugged: zero Twist {zero[0] - unplugged:.3f} s (wall) later; "
+          f"{[(t['outcome'], t['reason']) for t in trials]}; exit {rc}")
+    assert trials[0]["outcome"] == "aborted", trials
+    assert "went quiet" in trials[0]["reason"], trials[0]
+    assert rc == 3, c.output()
+    assert "no fresh reading" in c.output()
+    assert zero[0] - unplugged < GAS_AGE_S / RATE + 1.0
+    assert is_zero(c.base.snapshot()[-1])
+
+
+def test_h_the_master_going_away_mid_run_does_not_leave_the_robot_moving(chain):
+    """ROS 1's nodes talk to each other directly once connected: with the master gone the run
+    goes on over the links it has; what matters is that it ends with the robot stopped and the
+    trials on disk, and that no traceback reaches the user."""
+    c = chain()
+    c.start_oslkit(trials=2)
+    _wait_mid_trial(c, trial=0, step=3)
+    c.master.stop()
+    rc = c.wait_oslkit(timeout_s=120)
+    trials = c.trials()
+    print(f"\nmaster gone: {[(t['outcome'], t['reason']) for t in trials]}; exit {rc}")
+    assert rc in (0, 3), c.output()
+    assert "Traceback" not in c.err_path.read_text(errors="replace")
+    assert len(trials) >= 1 and trials[0]["outcome"] in OUTCOMES
+    assert is_zero(c.base.snapshot()[-1])
