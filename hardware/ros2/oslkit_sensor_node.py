@@ -24,7 +24,7 @@ reliable, depth 1 (what ``turtlebot3_node`` subscribes with); ``cmd_topic`` is s
 effort, which matches every publisher, reliable or not. A moving command arms the dead-man, a
 zero one (its own, or another node's stop) disarms it.
 
-    python3 oslkit_sensor_node.py --ros-args -p mq3_port:=/dev/ttyUSB0 -p windsonic_port:=''
+    python3 oslkit_sensor_node.py --ros-args -p mq3_port:=/dev/ttyUSB0 -p "windsonic_port:=''"
     ros2 run oslkit_hardware oslkit_sensor_node        # installed with colcon
 """
 
@@ -168,7 +168,11 @@ class SensorNode:
 
 def main(args: Optional[List[str]] = None) -> int:
     import rclpy
+    import rclpy.executors
     from rclpy.executors import SingleThreadedExecutor
+
+    # Humble and later; an older rclpy raises RuntimeError when its context shuts down
+    shutdown_error = getattr(rclpy.executors, "ExternalShutdownException", RuntimeError)
 
     rclpy.init(args=args)
     node = rclpy.create_node("oslkit_sensors")
@@ -185,7 +189,13 @@ def main(args: Optional[List[str]] = None) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name="oslkit-ros2-executor", daemon=True)
+    def spin() -> None:
+        try:
+            executor.spin()
+        except shutdown_error:  # Ctrl-C: rclpy's own handler shut the context down
+            pass
+
+    spinner = threading.Thread(target=spin, name="oslkit-ros2-executor", daemon=True)
     spinner.start()
     stop = threading.Event()
     # SIGTERM (ros2 launch, systemd) and Ctrl-C end the loop; the readers close their ports
