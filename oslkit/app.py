@@ -136,6 +136,9 @@ def _allowed_keys(overrides: list[str], key: str) -> tuple[str, list[str]]:
 
 def explain(exc: BaseException, overrides: list[str]) -> str:
     """A one-paragraph message for a config composition failure."""
+    own = _own_error(exc)
+    if own is not None:  # raised by one of our resolvers: its message says it all
+        return str(own)
     root = exc
     while root.__cause__ is not None and not isinstance(root, OmegaConfBaseException):
         root = root.__cause__
@@ -159,6 +162,18 @@ def explain(exc: BaseException, overrides: list[str]) -> str:
     text = str(exc).strip()
     cause = str(root).strip() if root is not exc else ""
     return text + (f"\n{cause}" if cause and cause not in text else "")
+
+
+def _own_error(exc: BaseException) -> OslkitError | None:
+    """An OslkitError that caused ``exc`` (an interpolation resolver's, e.g. an arena file
+    that is missing), or None."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, OslkitError):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]
+    return None
 
 
 def _missing_option(text: str) -> str:

@@ -69,7 +69,17 @@ class SimPlatform(Platform):
 
 @dataclass
 class NonePlumeConfig:
-    """No settings: there is no simulated field."""
+    """No simulated field. ``flip`` is accepted (false) so that an experiment written for a
+    map composes on a real robot (``+experiment=arena_3shot +setup=turtlebot3``); a real room
+    cannot be mirrored, so true is refused."""
+
+    flip: bool = False
+
+    def __post_init__(self) -> None:
+        if self.flip:
+            raise ValueError("plume_source=none has no field to mirror: flip=true needs a "
+                             "simulated plume source; on a robot, describe the mirrored room "
+                             "in its arena file")
 
 
 class NonePlumeSource(PlumeSource):

@@ -16,7 +16,9 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-__all__ = ["ARENA_KEYS", "arena_value", "load_arena", "register_resolver"]
+from oslkit.errors import ConfigError
+
+__all__ = ["ARENA_KEYS", "ArenaFileError", "arena_value", "load_arena", "register_resolver"]
 
 RESOLVER = "oslkit.arena"
 #: what the file must give, and what the resolver derives from it
@@ -26,18 +28,19 @@ _DERIVED = ("source_x", "source_y", "start_positions", "start_names")
 CHECKOUT = Path(__file__).resolve().parents[2]
 
 
-class ArenaFileError(ValueError):
-    """The arena file is missing or malformed (reported as a config error)."""
+class ArenaFileError(ConfigError):
+    """The arena file is missing or malformed (one sentence, exit 2)."""
 
 
 def _find(path: str) -> Path:
     p = Path(path).expanduser()
-    for candidate in ([p] if p.is_absolute() else [Path.cwd() / p, CHECKOUT / p]):
+    folders = [] if p.is_absolute() else list(dict.fromkeys([Path.cwd(), CHECKOUT]))
+    for candidate in [p] if p.is_absolute() else [f / p for f in folders]:
         if candidate.is_file():
             return candidate
-    raise ArenaFileError(f"hardware.arena={path}: no such file (looked in {Path.cwd()} and "
-                         f"{CHECKOUT}); give the path of your arena's YAML (start from "
-                         f"hardware/arena.yaml)")
+    where = f" (looked in {' and '.join(map(str, folders))})" if folders else ""
+    raise ArenaFileError(f"hardware.arena={path}: no such file{where}; give the path of your "
+                         f"arena's YAML (start from hardware/arena.yaml)")
 
 
 @lru_cache(maxsize=8)
