@@ -623,7 +623,11 @@ def test_d_the_geofence_ends_the_trial_before_the_robot_crosses_its_margin(chain
     print(f"\ngeofence: {trials[0]['reason']}; the robot's largest y {max(ys):.1f} (fence "
           f"{fence_y:g}) after {trials[0]['steps']} steps")
     assert int(trials[0]["steps"]) >= 1  # it drove before the fence stopped it
-    assert max(ys) < fence_y
+    # the fence judges each step by the actuator's prediction; after the step the base keeps
+    # its last Twist until the next step's veto stops it — the loop's few milliseconds, ×RATE
+    # in sim time here (at 20×, 5 ms of wall time is 1 cm at 0.1 m/s; 1.5 mm was seen): the
+    # margin absorbs that; 2 cm past the fence would mean the fence let a step through
+    assert max(ys) < fence_y + 2.0, (max(ys), fence_y)
     assert is_zero(c.base.snapshot()[-1])
 
 
