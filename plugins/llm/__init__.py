@@ -9,6 +9,7 @@ from .litellm_backend import LiteLLMBackend
 from .local import LocalLLMBackend
 from .policy import KNNPolicy, LLMPolicy
 from .scripted import ScriptedLLMBackend
+from .torch_local import TorchLocalBackend
 from .show import decision_command
 
 
@@ -27,7 +28,11 @@ def register_policies(register):
 def register_llm_backends(register):
     register("scripted", ScriptedLLMBackend)
     register("litellm", LiteLLMBackend)
+    # the offline default: the bundled GGUF served by llama-cpp-python's server (.[local])
     register("smollm2", LocalLLMBackend)
+    # the same model in-process with torch, batched, answer constrained, nothing compiled
+    # (plugins/llm/torch_local.py; .[offline]): an option while it is not yet faster (issue 12)
+    register("smollm2_torch", TorchLocalBackend)
 
 
 @hookimpl
