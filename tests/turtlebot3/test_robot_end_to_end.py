@@ -17,8 +17,7 @@ simulated Turtlebot3 → ``/odom`` → the sensor rig → serial bytes, on a rea
 
 **ROS 2** (issue 11: "the same chain on ROS 2 with rclpy and discovery limited to localhost"):
 the five-trial run is made on both ROS versions (``ros1``/``ros2`` in its tests' ids), and the
-SIGTERM test too with ``OSLKIT_E2E_ROS2_SIGTERM=1`` (``ros2-SIGTERM``: ~20 s more, so on
-request). On ROS 2 there is no master: every process (the base ``--ros 2``, the robot-side
+SIGTERM test too (``ros2-SIGTERM``, slow). On ROS 2 there is no master: every process (the base ``--ros 2``, the robot-side
 node's ROS 2 front-end ``hardware/ros2/oslkit_sensor_node.py`` with ``use_sim_time:=true``, the
 rig ``--ros 2``, oslkit with ``hardware.ros=2 platform.ros_domain_id=ID
 platform.localhost_only=true``) joins a random domain of the run's own with discovery on
@@ -28,8 +27,10 @@ takes about half a core more than ROS 1's (each node's ``/clock`` subscription a
 
 The five-trial run is made once per ROS (``arena_run``) and looked at by two tests. The faults
 run the same way on ROS 1: SIGTERM and Ctrl-C mid-trial, odometry that stops, the geofence, no
-master, the operator's abort key, a serial port that closes, the master going away. Time runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time;
-``OSLKIT_E2E_LAG_WALL_S`` (0.25 s) is the wall-clock latency the chain's age limits allow for
+master, the operator's abort key, a serial port that closes, the master going away. About half
+of the file (ROS 2's run, Ctrl-C next to SIGTERM, odometry that comes back, the abort key, the
+master going away) is marked ``slow``: CI runs it after the default suite. Time runs at ``OSLKIT_E2E_CLOCK_RATE`` (default 20) × wall time;
+``OSLKIT_E2E_LAG_WALL_S`` (0.5 s) is the wall-clock latency the chain's age limits allow for
 (see ``LAG_WALL_S``; raise it on a loaded machine).
 """
 
@@ -63,10 +64,11 @@ NODE2 = REPO / "hardware" / "ros2" / "oslkit_sensor_node.py"
 #: /clock's speed-up over wall time
 RATE = float(os.environ.get("OSLKIT_E2E_CLOCK_RATE", "20"))
 #: the wall-clock latency the chain may add (rig → pty → node → topic → oslkit; /odom) on a
-#: loaded 2-core machine: 70 ms gaps were seen. Every age limit is on the ROS clock, so at RATE×
+#: loaded 2-core machine: 70 ms gaps were seen, and with the suite beside a CPU-heavy job a gas
+#: reading 0.26 s late aborted a trial at 0.25. Every age limit is on the ROS clock, so at RATE×
 #: the defaults (0.5 s: 25 ms of wall time at 20×) would trip on such a hiccup; the limits
 #: below are the defaults or this latency in sim seconds, whichever is longer.
-LAG_WALL_S = float(os.environ.get("OSLKIT_E2E_LAG_WALL_S", "0.25"))
+LAG_WALL_S = float(os.environ.get("OSLKIT_E2E_LAG_WALL_S", "0.5"))
 
 
 def _sim_s(default_s: float) -> float:
@@ -385,7 +387,8 @@ def _need_socat() -> None:
 
 
 #: the ROS versions of the parametrized chains (``ros1``, ``ros2`` in the test ids)
-ROS_VERSIONS = [pytest.param(1, id="ros1"), pytest.param(2, id="ros2")]
+#: ROS 2's run is marked slow (the default suite keeps ROS 1's; CI runs both): ~25 s more
+ROS_VERSIONS = [pytest.param(1, id="ros1"), pytest.param(2, id="ros2", marks=pytest.mark.slow)]
 
 
 def _need_ros(request: pytest.FixtureRequest, ros: int) -> None:
@@ -535,17 +538,11 @@ def _zero_after(c: Chain, wall_t: float, timeout_s: float) -> tuple[float, float
     return zeros()[0]
 
 
-#: ROS 2's SIGTERM run costs ~15–25 s more (ROS 2's whole share of the file's time, by the
-#: issue, is ~40 s, the five-trial run ~25–30 s of it): on request only
-ROS2_SIGTERM = os.environ.get("OSLKIT_E2E_ROS2_SIGTERM", "") not in ("", "0")
-
-
 @pytest.mark.parametrize("chain, sig, status", [
     pytest.param(1, signal.SIGTERM, 143, id="SIGTERM"),
-    pytest.param(1, signal.SIGINT, 130, id="Ctrl-C"),
-    pytest.param(2, signal.SIGTERM, 143, id="ros2-SIGTERM", marks=pytest.mark.skipif(
-        not ROS2_SIGTERM, reason="ROS 2's SIGTERM run (~20 s): OSLKIT_E2E_ROS2_SIGTERM=1 "
-                                 "runs it"))], indirect=["chain"])
+    pytest.param(1, signal.SIGINT, 130, id="Ctrl-C", marks=pytest.mark.slow),  # as SIGTERM
+    pytest.param(2, signal.SIGTERM, 143, id="ros2-SIGTERM", marks=pytest.mark.slow)],
+    indirect=["chain"])
 def test_a_signal_mid_trial_stops_the_robot_and_keeps_the_finished_trials(chain, sig, status):
     # the node's dead-man far away: a zero Twist within the test's limit is oslkit's own
     c = chain(deadman_timeout_s=60.0)
@@ -567,7 +564,9 @@ def test_a_signal_mid_trial_stops_the_robot_and_keeps_the_finished_trials(chain,
     assert (c.run_dir / "summary.md").is_file()  # of the finished trials
 
 
-@pytest.mark.parametrize("comes_back", [True, False], ids=["odom-returns", "odom-gone"])
+@pytest.mark.parametrize("comes_back", [pytest.param(True, id="odom-returns",
+                                                     marks=pytest.mark.slow),
+                                        pytest.param(False, id="odom-gone")])
 def test_c_odometry_that_stops_aborts_the_trial_and_stops_the_robot(chain, comes_back):
     c = chain()
     c.start_oslkit("actuator.connect_timeout_s=3", trials=2)
@@ -653,6 +652,7 @@ def test_e_no_master_is_one_line_naming_where_to_set_it(ros1_installed, cli_envi
     assert "trials.csv" not in said, said
 
 
+@pytest.mark.slow
 def test_f_the_operators_abort_key_ends_the_trial_and_the_run_goes_on(chain):
     """``a`` Enter on oslkit's standard input (hardware.operator_keys, on in the setup)."""
     c = chain()
@@ -695,6 +695,7 @@ def test_g_a_serial_port_that_closes_stops_the_robot_and_the_run(chain):
     assert is_zero(c.base.snapshot()[-1])
 
 
+@pytest.mark.slow
 def test_h_the_master_going_away_mid_run_does_not_leave_the_robot_moving(chain):
     """ROS 1's nodes talk to each other directly once connected: with the master gone the run
     goes on over the links it has; what matters is that it ends with the robot stopped and the
