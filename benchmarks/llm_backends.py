@@ -33,7 +33,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import logging
 import os

@@ -30,7 +30,7 @@ import logging
 import threading
 import weakref
 from pathlib import Path
-from typing import Any, Callable, Iterable, Optional, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
