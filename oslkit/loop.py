@@ -123,8 +123,8 @@ def run_batch(pipeline: Pipeline, spec: EpisodeSpec, start: np.ndarray, heading_
 
 def _abort(abort: TrialAborted, book: EpisodeBook, stepper: Stepper, step: int,
            ids: np.ndarray) -> tuple[list[TrialResult], np.ndarray]:
-    """End the robots a :class:`~oslkit.errors.TrialAborted` names at step ``step``; stop the
-    actuator when none of the batch is left (the others repeat the step)."""
+    """End the robots a :class:`~oslkit.errors.TrialAborted` names at step ``step`` (the others
+    repeat the step; when none is left, the batch ends and run_batch stops the actuator)."""
     named = ids if abort.agent_ids is None else np.asarray(abort.agent_ids, dtype=np.int64)
     unknown = np.setdiff1d(named, ids)
     if len(unknown):
@@ -135,6 +135,4 @@ def _abort(abort: TrialAborted, book: EpisodeBook, stepper: Stepper, step: int,
     for r in finished:
         log.warning("trial %d %s at step %d: %s", r.trial, abort.outcome.value, step,
                     abort.reason)
-    if not len(active):
-        stepper.actuator.stop()  # the robot stops now (the batch's end stops it again)
     return finished, active

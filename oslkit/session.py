@@ -206,10 +206,8 @@ class Session:
         margin = self.run.episode.geofence_margin_m
         if margin is None:
             return None
-        try:
-            return Geofence(self.pipeline.world.area, float(margin), self.pipeline.actuator)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+        # the margin was checked with the start poses when the pipeline was built
+        return Geofence(self.pipeline.world.area, float(margin), self.pipeline.actuator)
 
     def run_info(self) -> RunInfo:
         return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.world.area,

@@ -382,25 +382,23 @@ class Turtlebot3Actuator(Actuator):
     def _go_to(self, goal: np.ndarray, heading: np.ndarray) -> None:
         """Drive every robot of the batch to ``goal`` (n, 2 map units) and turn it to
         ``heading`` (n,), with the heading controller, at ``return_speed_mps``."""
-        c, n = self.config, len(goal)
-        tol_units = c.return_tolerance_m / self.unit_m
-        tol_rad = math.radians(c.return_heading_tolerance_deg)
-        active = np.ones(n, dtype=bool)
-        deadline = self.platform.now_s() + c.return_timeout_s
-        t = self.platform.now_s()
         self._armed = True  # the watchdog guards the drive too
         try:
-            self._approach(goal, heading, tol_units, tol_rad, active, deadline, t)
+            self._approach(goal, heading)
         except TrialAborted as exc:  # between trials there is no trial to abort: stop the run
             raise ServiceError(f"{exc} (while driving to the next start)") from None
         finally:
             self._armed = False
             self.stop_robots()
 
-    def _approach(self, goal: np.ndarray, heading: np.ndarray, tol_units: float, tol_rad: float,
-                  active: np.ndarray, deadline: float, t: float) -> None:
+    def _approach(self, goal: np.ndarray, heading: np.ndarray) -> None:
         """The drive's control loop (see :meth:`_go_to`)."""
         c = self.config
+        tol_units = c.return_tolerance_m / self.unit_m
+        tol_rad = math.radians(c.return_heading_tolerance_deg)
+        active = np.ones(len(goal), dtype=bool)
+        t = self.platform.now_s()
+        deadline = t + c.return_timeout_s
         while True:
             self._check()
             xy, theta = self._arena_pose()

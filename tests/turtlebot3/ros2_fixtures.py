@@ -50,17 +50,23 @@ def ros2_installed() -> None:
         pytest.skip(f"ROS 2 (rclpy) is not installed here: {PIP_INSTALL_ROS2}")
 
 
-@pytest.fixture
-def ros2_env(ros2_installed, tmp_path: Path) -> dict[str, str]:
-    """The environment of this test's ROS 2 processes (a domain of its own, localhost)."""
+def ros2_environ(env: dict[str, str], folder: Path) -> dict[str, str]:
+    """``env`` for ROS 2 processes of their own: a random ``ROS_DOMAIN_ID``, discovery on
+    localhost only, ROS's files in ``folder``."""
     from oslkit_plugins.turtlebot3.ros.ros2 import discovery_environment
 
-    env = dict(os.environ)
+    env = dict(env)
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.update(discovery_environment(True, env))
     env.update(ROS_DOMAIN_ID=str(random.choice(DOMAIN_IDS)), PYTHONUNBUFFERED="1",
-               ROS_LOG_DIR=str(tmp_path / "ros-log"), ROS_HOME=str(tmp_path / "ros-home"))
+               ROS_LOG_DIR=str(folder / "ros-log"), ROS_HOME=str(folder / "ros-home"))
     return env
+
+
+@pytest.fixture
+def ros2_env(ros2_installed, tmp_path: Path) -> dict[str, str]:
+    """The environment of this test's ROS 2 processes (a domain of its own, localhost)."""
+    return ros2_environ(dict(os.environ), tmp_path)
 
 
 class Ros2Process:

@@ -40,7 +40,6 @@ import csv
 import json
 import math
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -52,7 +51,7 @@ from typing import Any, Callable, Iterator, Optional
 
 import pytest
 
-from ros2_fixtures import DOMAIN_IDS
+from ros2_fixtures import ros2_environ
 from sensor_node_rig import SensorNodeProcess, wait_until
 from serial_rig import TIMEOUT_S, PtyPair
 
@@ -184,19 +183,6 @@ class Rig:
 def _rig_ros2_args(env: dict[str, str], ros: int) -> list[str]:
     # the domain and the discovery range as arguments too (the environment says the same)
     return ["--domain-id", env["ROS_DOMAIN_ID"], "--localhost-only"] if ros == 2 else []
-
-
-def ros2_environ(env: dict[str, str], folder: Path) -> dict[str, str]:
-    """``env`` for one run's ROS 2 processes, as ros2_fixtures.py's ``ros2_env``: a random
-    ``ROS_DOMAIN_ID`` of the run's own, discovery on localhost only, ROS's files in ``folder``."""
-    from oslkit_plugins.turtlebot3.ros.ros2 import discovery_environment
-
-    env = dict(env)
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    env.update(discovery_environment(True, env))
-    env.update(ROS_DOMAIN_ID=str(random.choice(DOMAIN_IDS)), PYTHONUNBUFFERED="1",
-               ROS_LOG_DIR=str(folder / "ros-log"), ROS_HOME=str(folder / "ros-home"))
-    return env
 
 
 class Ros2SensorNode:
