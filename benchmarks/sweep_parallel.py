@@ -1,31 +1,32 @@
 """A sweep on 2 local workers (``hydra/launcher=joblib``) against the sequential multirun.
 
-The workload is the non-LLM rows of the paper's Tables 4 and 5: the moth baseline and the DQN
-(its default snapshot, 1000 training episodes) on the original and the flipped map, 100 trials
-each::
+The workload is the issue's: the non-LLM rows of the paper's Tables 4 and 5 — the DQN after
+1000, 3000 and 5000 training episodes and the moth baseline, on the original and the flipped
+map — 100 trials each, as ``reproduce`` runs them::
 
-    python -m oslkit --multirun +experiment=original_moth,flipped_moth,dqn_original,dqn_flipped
+    python -m oslkit --multirun +row=t4_dqn_1000,t4_dqn_3000,t4_dqn_5000,t4_moth,\
+        t5_dqn_1000,t5_dqn_3000,t5_dqn_5000,t5_moth episode.trials=100
 
-Before anything is timed, one warm-up run fills the cache folder (``--cache-dir``, a fresh
-temporary one by default): it generates the wind-tunnel frames and trains the DQN snapshot
-(about 1–2 minutes), so that both sides then read the same frames and the same snapshot. Then
-the sweep runs ``--repeats`` times each way, alternating (sequential, parallel, sequential, …),
+Before anything is timed, one warm-up (the same sweep at 1 trial a row) fills the cache folder
+(``--cache-dir``, a fresh temporary one by default): it generates the wind-tunnel frames and
+trains the DQN snapshots (several minutes on an empty cache; pass the cache of an earlier
+``reproduce`` to skip it), so that both sides then read the same frames and snapshots. Then the
+sweep runs ``--repeats`` times each way, alternating (sequential, parallel, sequential, …),
 each a separate ``python -m oslkit --multirun …`` whose wall-clock time (interpreter start to
 exit: what a user waits for) is measured. The sequential sweep runs its jobs one after another
 in its one process (Hydra's basic launcher); the parallel one hands them to ``--workers``
 joblib (loky) worker processes, which start, import oslkit and run the jobs two at a time.
 
 Both sweeps' results are checked to be identical (every job's trials.csv), and the script
-prints the times, the ratio sequential / parallel (the target: ≥ 1.7 on 2 workers) and the
-load average (other processes on the machine slow either side). On the shared 2-core VM the
-ratio was 0.55 at 100 trials and 0.76 at 1000: a job's own work (its trials run as one batch)
-is about a second, less than a worker's start (Python, oslkit's imports, torch), which the
-sequential sweep pays once (benchmarks/README.md).
+prints the times, the ratio sequential / parallel (the issue's target: ≥ 1.7 on 2 workers) and
+the load average (other processes on the machine slow either side). The measured figures and
+why the target is out of reach for these rows are in benchmarks/README.md.
 
 Usage::
 
-    python benchmarks/sweep_parallel.py                  # ≈ 4 minutes on the 2-core VM
+    python benchmarks/sweep_parallel.py --cache-dir ~/.cache/oslkit
     python benchmarks/sweep_parallel.py --repeats 3 --workers 2 --trials 100
+    python benchmarks/sweep_parallel.py --rows +experiment=original_moth,flipped_moth
 """
 
 from __future__ import annotations
@@ -40,15 +41,16 @@ import tempfile
 import time
 from pathlib import Path
 
-ROWS = ["original_moth", "flipped_moth", "dqn_original", "dqn_flipped"]
+ROWS = ["t4_dqn_1000", "t4_dqn_3000", "t4_dqn_5000", "t4_moth",
+        "t5_dqn_1000", "t5_dqn_3000", "t5_dqn_5000", "t5_moth"]
 
 
 def sweep(cache: Path, out: Path, trials: int, launcher: list[str],
-          rows: list[str] = ROWS) -> tuple[float, float]:
-    """One multirun of ROWS into ``out``: its wall-clock seconds and the CPU seconds of its
-    processes (the launching one and its workers)."""
+          rows: str) -> tuple[float, float]:
+    """One multirun of ``rows`` (a ``+group=a,b,…`` sweep) into ``out``: its wall-clock seconds
+    and the CPU seconds of its processes (the launching one and its workers)."""
     argv = [sys.executable, "-m", "oslkit", "--multirun", *launcher,
-            f"+experiment={','.join(rows)}", f"episode.trials={trials}", f"cache_dir={cache}",
+            rows, f"episode.trials={trials}", f"cache_dir={cache}",
             f"hydra.sweep.dir={out}", "output.progress=false", "output.plot=false"]
     env = dict(os.environ, LITELLM_LOCAL_MODEL_COST_MAP="True")
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -72,24 +74,19 @@ def main() -> int:
     parser.add_argument("--trials", type=int, default=100)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=1)
-    parser.add_argument("--rows", default=",".join(ROWS),
-                        help="the experiments of the sweep (comma-separated; default: %(default)s)")
+    parser.add_argument("--rows", default="+row=" + ",".join(ROWS),
+                        help="the sweep, as an override (default: %(default)s)")
     args = parser.parse_args()
-    rows = args.rows.split(",")
+    rows = args.rows
+    n_jobs = len(rows.split("=", 1)[1].split(","))
 
     work = Path(tempfile.mkdtemp(prefix="sweep-parallel-"))
     cache = args.cache_dir or work / "cache"
-    print(f"rows: {', '.join(rows)}; {args.trials} trials each; cache {cache}")
+    print(f"sweep: {rows}; {args.trials} trials each; cache {cache}")
 
     t0 = time.perf_counter()
-    warm = [sys.executable, "-m", "oslkit", "+experiment=dqn_original", "episode.trials=1",
-            f"cache_dir={cache}", f"hydra.run.dir={work / 'warmup'}", "output.progress=false",
-            "output.plot=false"]
-    done = subprocess.run(warm, capture_output=True, text=True,
-                          env=dict(os.environ, LITELLM_LOCAL_MODEL_COST_MAP="True"))
-    if done.returncode != 0:
-        raise SystemExit(f"warm-up failed: {(done.stdout + done.stderr)[-3000:]}")
-    print(f"warm-up (frames + DQN snapshot into the cache, not timed): "
+    sweep(cache, work / "warmup", 1, [], rows)
+    print(f"warm-up (frames + DQN snapshots into the cache, not timed): "
           f"{time.perf_counter() - t0:.1f} s")
 
     ways = {"sequential (basic launcher)": [],
@@ -111,7 +108,7 @@ def main() -> int:
 
     seq, par = (statistics.median(t) for t in times.values())
     first, second = results.values()
-    same = first == second and len(first) == len(rows)
+    same = first == second and len(first) == n_jobs
     print()
     print("| sweep | wall-clock (median of %d) | all runs | CPU time (median) |" % args.repeats)
     print("|---|---:|---|---:|")

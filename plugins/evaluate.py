@@ -18,7 +18,6 @@ from omegaconf.errors import OmegaConfBaseException
 from oslkit import hookimpl
 from oslkit.errors import OslkitError
 from oslkit.metrics import summarize, summary_markdown
-from oslkit.plotting import plot_trajectories
 from oslkit.progress import ProgressBar
 from oslkit.recording import DecisionRecorder, TrialRecorder, atomic_write_text, write_summary
 from oslkit.tasks import Task
@@ -79,6 +78,10 @@ class EvaluateTask(Task):
         if run_dir is not None:
             write_summary(summary, run_dir)
             if run.output.plot:
+                # imported here: matplotlib costs every process ~0.4 s at start, and a run
+                # with output.plot=false (or a sweep worker's other jobs) never draws
+                from oslkit.plotting import plot_trajectories
+
                 plot_trajectories(pipeline.world, results, run_dir / "trajectories.png",
                                   title=run.experiment,
                                   success_radius_units=spec.success_radius_units,
