@@ -357,6 +357,11 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         finally:
             GlobalHydra.instance().clear()
 
+    if any(a in ("--help", "-h") for a in argv):
+        from .cli import commands_help
+
+        sys.stdout.write(commands_help(registry))
+        sys.stdout.flush()  # before Hydra's help, which it prints itself
     launcher_pid = os.getpid()  # travels with _entry to a launcher's worker processes
 
     @hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=None)

@@ -97,6 +97,19 @@ BUILTIN: dict[str, tuple[Callable[[list[str]], int], str]] = {
 }
 
 
+def commands_help(registry: Registry) -> str:
+    """The subcommands (built-in and the plugins'), a line each, for ``python -m oslkit --help``:
+    Hydra's own help lists config groups only, so without this ``reproduce`` and the plugins'
+    commands could not be found from the command line."""
+    commands = {name: help for name, (_, help) in BUILTIN.items()}
+    for name, c in registry.commands.items():
+        commands.setdefault(name, c.help)
+    width = max(len(name) for name in commands)
+    lines = [f"  python -m oslkit {name:<{width}}  {help}" for name, help in sorted(commands.items())]
+    return ("== Commands ==\n" + "\n".join(lines) + "\n(each takes --help)\n\n"
+            "== Runs ==\n  python -m oslkit [--multirun] [group=option …] [key=value …]\n\n")
+
+
 def _plugin_commands() -> dict[str, tuple[Callable[[list[str]], int], str]]:
     registry = Registry.from_plugin_manager(make_plugin_manager())
     return {name: (c.main, c.help) for name, c in registry.commands.items()}

@@ -90,3 +90,15 @@ def test_config_dir_runs_are_prevalidated_too(run_cli, tmp_path):
     status, out, err = run_cli("-cd", str(tmp_path / "myconf"), "+experiment=mine", "output.plot=false")
     assert status == 0, err
     assert "| mine | 2 |" in out + err
+
+
+def test_help_lists_the_commands_then_hydras_groups(run_cli):
+    """``--help`` names every subcommand (built-in and the plugins'), which Hydra's own help
+    cannot, and then shows Hydra's config groups as before; it starts no run."""
+    code, out, err = run_cli("--help", cache=False)
+    assert code == 0, err
+    commands, _, hydra_help = out.partition("== Configuration groups ==")
+    assert hydra_help, out
+    for name in ("reproduce", "report", "plugins", "memory", "hardware"):
+        assert re.search(rf"^  python -m oslkit {name}\s+\S", commands, re.M), (name, commands)
+    assert re.search(r"^row: t2_flipped_0shot", hydra_help, re.M)
