@@ -437,14 +437,20 @@ def build_figures(model: ReportModel, *, maps: bool = True,
     with WorldMaps(enabled=maps) as worlds:
         worlds.prefetch([row.job for rows in drawn for row in rows])  # while the chart is drawn
         bars = []
-        for section, rows in zip(model.sections, drawn):
-            for row in rows:
+        for section in model.sections:
+            # a pooled row (several seeds' trials) is a bar of its own, not a trajectory panel
+            for row in (r for r in section.rows if r.has_results):
                 s = row.summary
-                label = f"{row.paper.label} [{row.job.name}]" if row.paper else job_label(row.job)
+                if row.pooled is not None:
+                    label = f"{row.paper.label} [{row.pooled.label}]"
+                    incomplete = bool(row.pooled.incomplete)
+                else:
+                    label = (f"{row.paper.label} [{row.job.name}]" if row.paper
+                             else job_label(row.job))
+                    incomplete = row.job.status == "incomplete"
                 bars.append(Bar(section.title.split(":")[0], label, s.success_rate,
                                 s.success_ci_low, s.success_ci_high,
-                                row.paper.sr if row.paper else None,
-                                row.job.status == "incomplete"))
+                                row.paper.sr if row.paper else None, incomplete))
         chart = success_chart(bars)
         if chart is not None:
             pngs["success"] = chart

@@ -33,6 +33,7 @@ td.num { white-space: nowrap; font-variant-numeric: tabular-nums; }
 td.paper { background: #f7f7fb; }
 tr.outside td.mark { color: #b00020; font-weight: 700; }
 tr.nojob td { color: #888; }
+tr.pooled td { font-weight: 600; background: #f3f7fb; }
 .muted { color: #777; font-size: 0.9em; }
 figure { margin: 0.8em 0; } figure img { max-width: 100%; height: auto; }
 figcaption { font-size: 0.85em; color: #555; }
@@ -66,20 +67,24 @@ def _td(cls: str, text: str, data: Mapping[str, Any] | None = None) -> str:
 def _row_html(section: Section, row: Row) -> str:
     ours, theirs = row.ours(), row.theirs()
     job, paper = row.job, row.paper
-    cls = (["outside"] if row.outside else []) + (
-        ["nojob"] if job is None or not job.has_results else [])
+    cls = (["outside"] if row.outside else []) + ([] if row.has_results else ["nojob"])
     attrs = ""
     if job is not None:
         attrs += f' data-job="{_e(job.name)}" data-status="{_e(job.status)}"'
+    if row.pooled is not None:
+        cls.append("pooled")
+        attrs += f' data-pooled="{_e(" ".join(j.name for j in row.pooled.jobs))}"'
     if paper is not None:
         attrs += f' data-table="{paper.table}" data-row="{_e(paper.label)}"'
-    num = number_attrs(row.summary) if row.summary is not None and job and job.has_results else {}
+    num = number_attrs(row.summary) if row.summary is not None and row.has_results else {}
 
     def pick(*keys: str, names: tuple[str, ...] = ()) -> dict[str, Any]:
         return {n: num[k] for n, k in zip(names or keys, keys)} if num else {}
 
     label = row.label if paper else (job.experiment if job else "")
     job_cell = DASH
+    if row.pooled is not None:
+        job_cell = _e(f"{row.pooled.label} ({', '.join(j.name for j in row.pooled.jobs)})")
     if job is not None:
         job_cell = f'<span title="{_e(" ".join(job.overrides))}">{_e(job_label(job))}</span>'
         if job.has_decisions:

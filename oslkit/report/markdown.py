@@ -28,7 +28,9 @@ def table_rows(section: Section) -> list[dict[str, str]]:
         ours, theirs = row.ours(), row.theirs()
         job = row.job
         cells = {"row": row.label if row.paper else (job.experiment if job else ""),
-                 "job": job_label(job) if job else DASH,
+                 "job": (job_label(job) if job else
+                         f"{row.pooled.label} ({', '.join(j.name for j in row.pooled.jobs)})"
+                         if row.pooled else DASH),
                  "SR [95% CI]": ours["sr"]}
         if section.key != "other":
             cells["paper SR"] = theirs["sr"]

@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .. import __version__
-from ..metrics import Summary, summary_cells
-from .collect import Collection, Job, file_times
+from ..metrics import Summary, summarize, summary_cells
+from .collect import Collection, Job, file_times, read_trials
 from .paper import PaperRow, PaperTables
 
-__all__ = ["Facts", "ReportModel", "Row", "Section", "build_model", "llm_description"]
+__all__ = ["Facts", "Pooled", "ReportModel", "Row", "Section", "build_model", "llm_description",
+           "pool_seeds"]
 
 #: the mark in a row where the paper's SR lies outside our 95 % interval
 OUTSIDE = "✗ outside"
@@ -37,11 +38,53 @@ SCRIPTED_NOTE = (
 
 
 @dataclass
+class Pooled:
+    """Jobs of one row that differ in their seed alone (``seed=0,1,2``), their trials taken
+    together: the row's estimate from all of them, with the narrower interval."""
+
+    jobs: list[Job]
+    summary: Summary
+
+    @property
+    def label(self) -> str:
+        seeds = ", ".join(str(j.value("seed", "?")) for j in self.jobs)
+        return f"pooled: {len(self.jobs)} jobs, seeds {seeds}"
+
+    @property
+    def incomplete(self) -> list[Job]:
+        return [j for j in self.jobs if j.status != "complete"]
+
+
+def pool_seeds(jobs: list[Job]) -> list[Pooled]:
+    """One :class:`Pooled` per group of two or more of ``jobs`` that ran the same experiment
+    with the same overrides but for ``seed=…``; their trials are read back from ``trials.csv``
+    (a group where one job has none is not pooled)."""
+    groups: dict[tuple, list[Job]] = {}
+    for job in jobs:
+        if not job.has_results:
+            continue
+        rest = tuple(sorted(o for o in job.label_overrides if not o.startswith("seed=")))
+        groups.setdefault((job.experiment, rest), []).append(job)
+    out = []
+    for (experiment, _), members in groups.items():
+        if len(members) < 2 or len({str(j.value("seed")) for j in members}) < len(members):
+            continue
+        try:
+            results = [r for j in members for r in read_trials(j.path / "trials.csv")]
+        except OSError:
+            continue
+        out.append(Pooled(members, summarize(results, experiment)))
+    return out
+
+
+@dataclass
 class Row:
-    """One line of a results table: a published row and/or one of our jobs."""
+    """One line of a results table: a published row and/or one of our jobs (or several jobs'
+    trials pooled)."""
 
     paper: PaperRow | None
     job: Job | None
+    pooled: Pooled | None = None
 
     @property
     def label(self) -> str:
@@ -49,13 +92,19 @@ class Row:
 
     @property
     def summary(self) -> Summary | None:
+        if self.pooled is not None:
+            return self.pooled.summary
         return self.job.summary if self.job is not None else None
+
+    @property
+    def has_results(self) -> bool:
+        return self.pooled is not None or (self.job is not None and self.job.has_results)
 
     def ours(self) -> dict[str, str]:
         """Our SR [95 % CI], TD ± sd, ST ± sd (oslkit.metrics' formatting), or why there are
         none."""
         s = self.summary
-        if s is None or self.job is None or not self.job.has_results:
+        if s is None or not self.has_results:
             why = self.job.status_text if self.job is not None else "not in this folder"
             return {"sr": why, "td": DASH, "st": DASH}
         cells = summary_cells(s)
@@ -77,7 +126,7 @@ class Row:
     def mark(self) -> str:
         """Whether the paper's SR lies in our 95 % Wilson interval."""
         s = self.summary
-        if self.paper is None or s is None or not self.job or not self.job.has_results:
+        if self.paper is None or s is None or not self.has_results:
             return DASH
         outside = self.paper.outside(s.success_ci_low, s.success_ci_high)
         return DASH if outside is None else (OUTSIDE if outside else INSIDE)
@@ -88,6 +137,14 @@ class Row:
 
     def notes(self) -> str:
         notes = []
+        if self.pooled is not None:
+            if self.pooled.incomplete:
+                notes.append("with the finished trials of incomplete "
+                             + ", ".join(j.name for j in self.pooled.incomplete))
+            s = self.pooled.summary
+            if s.fallback_decisions is not None and s.decisions:
+                notes.append(f"fallback {s.fallback_decisions}/{s.decisions} = "
+                             f"{s.fallback_share:.0%}")
         if self.job is not None:
             if self.job.status == "incomplete":
                 notes.append(self.job.status_text)
@@ -171,6 +228,7 @@ def build_model(collection: Collection, paper: PaperTables,
             matched.update(j.name for j in jobs)
             if jobs:
                 rows.extend(Row(prow, j) for j in jobs)
+                rows.extend(Row(prow, None, p) for p in pool_seeds(jobs))
             else:
                 rows.append(Row(prow, None))
         if any_job:

@@ -136,6 +136,38 @@ def test_the_paper_column_reads_the_paper_tables_file(sweep: Path, tmp_path: Pat
     assert html.count('<tr class="outside"') == 1
 
 
+def test_seeds_of_one_row_are_pooled(sweep: Path, cache_dir: Path) -> None:
+    """A second seed of the original-map moth job (a real run, as ``seed=0,1`` makes): Table 4's
+    moth row lists both jobs and a pooled row of their 2 × 6 trials, with the Wilson interval of
+    the summed successes and the mean and sd over all the trials."""
+    done = subprocess.run(
+        [sys.executable, "-m", "oslkit", "+experiment=original_moth",
+         f"episode.trials={MOTH_TRIALS}", "seed=1", f"cache_dir={cache_dir}",
+         "output.progress=false", "output.plot=false", f"hydra.run.dir={sweep / '3'}"],
+        cwd=sweep, env=report_env(cache_dir), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    paths = build_report(sweep, maps=False)
+    four = [r for r in _section(_md_tables(paths.md.read_text(encoding="utf-8")), 4)
+            if r["row"] == "Moth"]
+    assert [r["job"].split(":")[0] for r in four] == ["0", "3", "pooled"], four
+    assert four[2]["job"] == "pooled: 2 jobs, seeds 0, 1 (0, 3)"
+    s0, s1 = _summary(sweep / "0"), _summary(sweep / "3")
+    k, n = int(s0["successes"]) + int(s1["successes"]), 2 * MOTH_TRIALS
+    low, high = wilson_interval(k, n)
+    assert four[2]["SR [95% CI]"] == f"{k}/{n} = {k / n:.2f} [{low:.2f}, {high:.2f}]"
+    trials = [row for job in ("0", "3") for row in csv.DictReader(
+        open(sweep / job / "trials.csv", newline="", encoding="utf-8"))]
+    dist = [float(t["distance_m"]) for t in trials]
+    mean = sum(dist) / len(dist)
+    sd = (sum((d - mean) ** 2 for d in dist) / (len(dist) - 1)) ** 0.5
+    assert four[2]["TD (m)"] == f"{mean:.2f} ± {sd:.2f}"
+    html = paths.html.read_text(encoding="utf-8")
+    assert re.search(r'<tr class="pooled" data-pooled="0 3" data-table="4" data-row="Moth"', html)
+    # the flipped map's moth job differs in more than its seed: not pooled with anything
+    assert [r["job"].split(":")[0] for r in _section(_md_tables(
+        paths.md.read_text(encoding="utf-8")), 5) if r["row"] == "Moth"] == ["1"]
+
+
 def test_the_packaged_paper_tables_cover_tables_2_to_6_and_invent_nothing() -> None:
     paper = load_paper_tables()
     assert [t.table for t in paper.tables] == [2, 3, 4, 5, 6]
