@@ -14,7 +14,6 @@ import csv
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Iterator
 
 import pytest
+
+from oslkit.net import free_port
 
 
 def cli_env(cache_dir: Path) -> dict[str, str]:
@@ -191,12 +192,6 @@ def test_a_sweep_through_submitit_local_lands_in_one_folder(tmp_path, sweep_cach
 
 
 # ----------------------------------------------------------------------------- Ray
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _session_pids(sid: int) -> list[int]:
     """Processes (not zombies) of the session ``sid``."""
     pids = []
@@ -222,7 +217,7 @@ def ray_head() -> Iterator[tuple[str, Path]]:
         pytest.skip("the `ray` command is not installed: pip install 'oslkit[cluster]'")
     # a short temporary folder: Ray's unix sockets live under it (at most 107 characters)
     temp = Path(tempfile.mkdtemp(prefix="oslray-", dir="/tmp"))
-    port = _free_port()
+    port = free_port()
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", PYTHONIOENCODING="utf-8",
                LITELLM_LOCAL_MODEL_COST_MAP="True")
     log = open(temp / "ray-start.log", "w")
@@ -232,7 +227,7 @@ def ray_head() -> Iterator[tuple[str, Path]]:
          f"--temp-dir={temp}",
          # free ports for what Ray would otherwise put on fixed ones (10001, 8265, 52365, …),
          # so that another Ray on this machine does not collide with the test's
-         *(f"--{flag}={_free_port()}" for flag in (
+         *(f"--{flag}={free_port()}" for flag in (
              "dashboard-port", "ray-client-server-port", "dashboard-agent-listen-port",
              "dashboard-agent-grpc-port", "metrics-export-port", "runtime-env-agent-port"))],
         cwd=temp, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)

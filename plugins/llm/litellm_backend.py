@@ -88,7 +88,7 @@ class LiteLLMBackend(LiteLLMCaller):
     def contract_example(cls, workdir: Path) -> dict[str, Any]:
         """For contract checks without network: a closed port on 127.0.0.1, so every call comes
         back at once as ``Completion(error="unreachable: …")``."""
-        from .server import free_port
+        from oslkit.net import free_port
 
         return {"model": "openai/contract-check", "api_base": f"http://127.0.0.1:{free_port()}/v1",
                 "max_retries": 0, "timeout_s": 5.0, "cache": False}

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import json
 import logging
-import socket
 
 import pytest
 
 from oslkit.errors import ConfigError
+from oslkit.net import free_port
 from oslkit_plugins.memory import (MemoryLockedError, MemoryServerError, StoreConfig,
                                    open_store)
 
@@ -97,17 +97,11 @@ def test_a_locked_folder_through_the_command_line_has_no_traceback(tmp_path, sta
     holder.wait(timeout=60)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.filterwarnings("ignore:Api key is used with an insecure connection")
 def test_an_unreachable_server_is_a_clear_error_that_never_shows_the_key(monkeypatch, caplog):
     secret = "s3cr3t-qdrant-key-value"
     monkeypatch.setenv("OSLKIT_TEST_QDRANT_KEY", secret)
-    url = f"http://127.0.0.1:{_free_port()}"
+    url = f"http://127.0.0.1:{free_port()}"
     config = StoreConfig(url=url, api_key_env="OSLKIT_TEST_QDRANT_KEY", timeout_s=2,
                          embedder="hashing")
     with caplog.at_level(logging.DEBUG):

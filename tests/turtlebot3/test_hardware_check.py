@@ -177,7 +177,7 @@ def test_check_without_the_sensor_node_fails_naming_its_topics(ros_master, sim_b
 
 
 def test_check_without_a_master_is_exit_1_naming_ros_master_uri(ros1_installed, cli_environ):
-    from oslkit_plugins.turtlebot3.ros.master import free_port
+    from oslkit.net import free_port
 
     uri = f"http://127.0.0.1:{free_port()}"
     env = dict(cli_environ, ROS_MASTER_URI=uri, ROS_IP="127.0.0.1")

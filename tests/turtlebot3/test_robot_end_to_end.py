@@ -622,7 +622,7 @@ def test_d_the_geofence_ends_the_trial_before_the_robot_crosses_its_margin(chain
 
 
 def test_e_no_master_is_one_line_naming_where_to_set_it(ros1_installed, cli_environ, tmp_path):
-    from oslkit_plugins.turtlebot3.ros.master import free_port
+    from oslkit.net import free_port
 
     uri = f"http://127.0.0.1:{free_port()}"
     proc = subprocess.run(

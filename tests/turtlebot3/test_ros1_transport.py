@@ -22,7 +22,7 @@ import pytest
 
 from oslkit.interfaces import BuildContext
 from oslkit_plugins.turtlebot3.ros import Ros1Platform, Ros1PlatformConfig
-from oslkit_plugins.turtlebot3.ros.master import free_port
+from oslkit.net import free_port
 
 
 def lines_of(proc: subprocess.Popen) -> "queue.Queue[str]":

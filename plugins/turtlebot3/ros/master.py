@@ -16,7 +16,6 @@ import atexit
 import logging
 import os
 import shutil
-import socket
 import subprocess
 import tempfile
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from oslkit.extras import MissingDependencyError
+from oslkit.net import LOOPBACK, free_port
 
 from .loader import APT_INSTALL
 from .ros1 import master_online
@@ -31,16 +31,6 @@ from .ros1 import master_online
 __all__ = ["LocalMaster", "free_port", "shared_master"]
 
 log = logging.getLogger(__name__)
-
-LOOPBACK = "127.0.0.1"
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on now."""
-    with socket.socket() as sock:
-        sock.bind((LOOPBACK, 0))
-        return int(sock.getsockname()[1])
-
 
 class LocalMaster:
     """``rosmaster --core -p <port>`` on 127.0.0.1, as a child process."""
