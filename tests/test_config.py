@@ -36,6 +36,11 @@ def test_the_package_ships_experiments():
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_experiment_composes_and_builds(make_session, name):
     session = make_session(f"+experiment={name}")
+    if session.cfg.policy.get("train_if_missing"):
+        # building a DQN experiment trains its snapshot first (1000-5000 episodes, 20-40 s
+        # each): what is tested here is that it composes and builds, so train a short one
+        session.close()
+        session = make_session(f"+experiment={name}", "policy.episodes=4")
     assert session.cfg.experiment == name  # every experiment labels its results
     data = session.cfg.plume_source.get("path")
     if data and not glob.glob(str(data)) and not os.path.exists(str(data)):

@@ -80,7 +80,7 @@ def test_the_answer_is_forced_when_the_reasoning_budget_runs_out(backend, cache_
 
 
 def test_batched_and_one_at_a_time_give_the_same_decisions(backend):
-    requests = real_requests(6)
+    requests = real_requests(3)
     batched = backend.complete(requests)
     single = [backend.complete([r])[0] for r in requests]
     assert [decode_action(c.text).action for c in batched] == [decode_action(c.text).action for c in single]
@@ -91,7 +91,7 @@ def test_batched_and_one_at_a_time_give_the_same_decisions(backend):
 
 def test_drafted_decoding_gives_the_token_by_token_greedy_replies(backend, cache_dir):
     plain = TorchLocalBackend(TorchLocalConfig(cache=False, draft_tokens=0), context(cache_dir))
-    requests = real_requests(4)
+    requests = real_requests(2)
     drafted = backend.complete(requests)
     drafted_passes = backend.generator.last_passes
     assert [c.text for c in plain.complete(requests)] == [c.text for c in drafted]

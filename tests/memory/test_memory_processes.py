@@ -78,6 +78,7 @@ def test_a_folder_held_by_another_process_is_reported_with_what_to_do(tmp_path, 
         assert store.count() == 0  # free again once the other process let go
 
 
+@pytest.mark.slow  # the same lock in-process: the test above; this one adds the CLI's message
 def test_a_locked_folder_through_the_command_line_has_no_traceback(tmp_path, start_python,
                                                                    run_cli):
     folder = tmp_path / "mem"

@@ -527,7 +527,8 @@ def _zero_after(c: Chain, wall_t: float, timeout_s: float) -> tuple[float, float
 
 
 @pytest.mark.parametrize("chain, sig, status", [
-    pytest.param(1, signal.SIGTERM, 143, id="SIGTERM"),
+    # slow (~20 s each): a signal's way out is the default suite's in tests/test_cli_runs.py
+    pytest.param(1, signal.SIGTERM, 143, id="SIGTERM", marks=pytest.mark.slow),
     pytest.param(1, signal.SIGINT, 130, id="Ctrl-C", marks=pytest.mark.slow),  # as SIGTERM
     pytest.param(2, signal.SIGTERM, 143, id="ros2-SIGTERM", marks=pytest.mark.slow)],
     indirect=["chain"])
@@ -588,6 +589,7 @@ def test_c_odometry_that_stops_aborts_the_trial_and_stops_the_robot(chain, comes
     assert is_zero(c.base.snapshot()[-1])
 
 
+@pytest.mark.slow  # the geofence veto itself is tested in the simulation (tests/test_abort.py)
 def test_d_the_geofence_ends_the_trial_before_the_robot_crosses_its_margin(chain, tmp_path):
     # an arena of our own: one start 0.65 m from the +y wall, facing it, a 0.5 m margin
     from omegaconf import OmegaConf
@@ -664,6 +666,7 @@ def test_f_the_operators_abort_key_ends_the_trial_and_the_run_goes_on(chain):
     assert "| aborted |" in summary.splitlines()[0] + " |"  # counted, left out of the rates
 
 
+@pytest.mark.slow  # a sensor that goes quiet: test_c (odometry) in the default suite
 def test_g_a_serial_port_that_closes_stops_the_robot_and_the_run(chain):
     """The MQ-3's USB adapter unplugged mid-trial: the node loses the port, the gas topic goes
     quiet, the actuator's watchdog stops the robot and the trial ends aborted; the next trial
