@@ -33,14 +33,30 @@ def test_the_package_ships_experiments():
     assert {"original_moth", "flipped_moth"} <= set(EXPERIMENTS)
 
 
+@pytest.fixture(scope="module")
+def small_memories(tmp_path_factory):
+    """Where this module builds the memories that experiments build on first use, smaller."""
+    return tmp_path_factory.mktemp("memories")
+
+
 @pytest.mark.parametrize("name", EXPERIMENTS)
-def test_experiment_composes_and_builds(make_session, name):
+def test_experiment_composes_and_builds(make_session, name, small_memories):
     session = make_session(f"+experiment={name}")
+    shorter = []
     if session.cfg.policy.get("train_if_missing"):
         # building a DQN experiment trains its snapshot first (1000-5000 episodes, 20-40 s
         # each): what is tested here is that it composes and builds, so train a short one
+        shorter.append("policy.episodes=4")
+    retriever = session.cfg.get("retriever") or {}
+    if retriever.get("build_overrides") and not os.path.exists(retriever.path):
+        # the same for a memory built on first use (the arena's: 20 teacher episodes, ~20 s):
+        # built from 2 episodes, once for the experiments that share it, outside the shared cache
+        steps = ",".join(f'"{o}"' for o in [*retriever.build_overrides, "episode.trials=2"])
+        path = small_memories / os.path.basename(str(retriever.path))
+        shorter += [f"retriever.path={path}", f"retriever.build_overrides=[{steps}]"]
+    if shorter:
         session.close()
-        session = make_session(f"+experiment={name}", "policy.episodes=4")
+        session = make_session(f"+experiment={name}", *shorter)
     assert session.cfg.experiment == name  # every experiment labels its results
     data = session.cfg.plume_source.get("path")
     if data and not glob.glob(str(data)) and not os.path.exists(str(data)):

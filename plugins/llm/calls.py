@@ -316,34 +316,44 @@ class LiteLLMCaller(LLMBackend):
         for attempt in range(cfg.max_retries + 1):
             attempts += 1
             self.calls += 1
-            try:
-                async with self._budget():
+            response = None
+            async with self._budget():
+                try:
                     response = await asyncio.wait_for(self._litellm.acompletion(
                         model=self.model, messages=messages, api_base=api_base,
                         api_key=self._api_key, timeout=cfg.timeout_s, max_retries=0,
                         **params), cfg.timeout_s + 1.0)
-                return self._completion(response, time.monotonic() - t0)
-            except asyncio.CancelledError:
-                raise
-            except asyncio.TimeoutError:
-                failure = Failure("timeout", f"no reply within {cfg.timeout_s:g} s", True)
-            except Exception as exc:  # every failure becomes a Completion.error, never a raise
-                failure = classify_error(exc, self._key_variable)
-                if failure.kind == "timeout":  # litellm's own wording is long and says less
+                except asyncio.CancelledError:
+                    raise
+                except asyncio.TimeoutError:
                     failure = Failure("timeout", f"no reply within {cfg.timeout_s:g} s", True)
+                except Exception as exc:  # every failure becomes a Completion.error, never a raise
+                    failure = classify_error(exc, self._key_variable)
+                    if failure.kind == "timeout":  # litellm's own wording is long and says less
+                        failure = Failure("timeout", f"no reply within {cfg.timeout_s:g} s", True)
+                wait = self._backoff(attempt, failure)
+                if response is None and failure.kind == "rate_limited" and self.limiter is not None:
+                    # every job of the sweep holds off, not only this one; recorded while this
+                    # request still holds its slot, so a job waiting for that slot sees the pause
+                    self.limiter.pause(wait)
+            if response is not None:
+                return self._completion(response, time.monotonic() - t0)
             if not failure.retry or attempt == cfg.max_retries:
                 break
-            wait = min(cfg.backoff_s * 2 ** attempt, cfg.max_backoff_s)
-            if failure.retry_after_s is not None:
-                wait = min(max(wait, failure.retry_after_s), cfg.max_backoff_s)
-            if failure.kind == "rate_limited" and self.limiter is not None:
-                self.limiter.pause(wait)  # every job of the sweep holds off, not only this one
             log.info("LLM call failed (%s: %s); retry %d of %d in %.2g s", failure.kind,
                      self._scrub(failure.reason), attempt + 1, cfg.max_retries, wait)
             await asyncio.sleep(wait)
         tries = f" (after {attempts} attempts)" if attempts > 1 else ""
         return Completion("", latency_s=time.monotonic() - t0,
                           error=self._scrub(f"{failure.kind}: {failure.reason}{tries}"))
+
+    def _backoff(self, attempt: int, failure: Failure) -> float:
+        """Seconds to wait before retry ``attempt + 1``: exponential, at least a Retry-After."""
+        cfg = self.config
+        wait = min(cfg.backoff_s * 2 ** attempt, cfg.max_backoff_s)
+        if failure.retry_after_s is not None:
+            wait = min(max(wait, failure.retry_after_s), cfg.max_backoff_s)
+        return wait
 
     def _completion(self, response: Any, latency_s: float) -> Completion:
         try:

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from oslkit_plugins.dqn.checkpoint import load_checkpoint
@@ -29,6 +30,7 @@ def _train(ckpt: Path, run: Path, cache_dir: Path, episodes: int,
                             stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow  # the atomic save itself: tests/dqn/test_checkpoint.py
 def test_sigkill_then_resume(tmp_path, cache_dir, cli_environ):
     ckpt = tmp_path / "ckpt"
     latest = ckpt / "checkpoint.pt"

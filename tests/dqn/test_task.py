@@ -43,6 +43,7 @@ def test_bad_training_setting_is_a_clear_error(make_session):
         make_session("+experiment=train_dqn", "task.observation=polar")
 
 
+@pytest.mark.slow  # a DQN experiment's build training its snapshot: tests/test_config.py
 def test_evaluation_trains_its_snapshot_once(run_cli, cache_dir, tmp_path):
     overrides = "[" + ",".join(f'"{o}"' for o in TINY) + "]"
     args = ["+experiment=dqn_egocentric_flipped", "policy.episodes=4",

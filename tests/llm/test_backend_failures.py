@@ -100,6 +100,7 @@ def test_a_dead_backend_stops_the_run_with_a_clear_error(run_cli, tmp_path):
     assert "success rate" not in out + err  # no results row for a run the fallback made
 
 
+@pytest.mark.slow  # the same exit and message from the start: test_a_dead_backend_…
 def test_a_backend_that_dies_mid_run_keeps_the_finished_trials(run_cli, tmp_path):
     # trial 0 starts next to the source and ends (surging upwind) while the server answers;
     # the server then fails every request, and trial 1 (batch size 1) stops the run

@@ -9,6 +9,7 @@ start a request until the pause is over.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import subprocess
@@ -103,6 +104,35 @@ def test_concurrent_processes_share_the_in_flight_limit_and_pause_after_a_429(st
     folders = list((tmp_path / "cache" / "llm_limits").iterdir())
     assert len(folders) == 1 and folders[0].name.startswith("openai_stub-")
     assert len(list(folders[0].glob("slot-*.lock"))) == 2
+
+
+def test_a_429_pauses_the_sweep_before_its_request_gives_up_its_slot(make_backend, stub,
+                                                                      monkeypatch):
+    """The pause must be in the shared file before the slot is free: a job waiting for that
+    slot (polling every 50 ms) would otherwise start its request inside the pause."""
+    stub.behaviour = Behaviour(text="Response to user:#### 0", status=429, fail_times=1,
+                               retry_after="0.2")
+    backend = make_backend(LiteLLMBackend, model="openai/stub", api_base=stub.api_base,
+                           cache=False, sweep_concurrency=1, max_retries=2, backoff_s=0.05)
+    slot_held_at_pause = []
+    real_pause = SharedLimiter.pause
+
+    def pause(self, seconds):
+        fd = os.open(self.folder / "slot-0.lock", os.O_RDWR)
+        try:  # another process's attempt at the only slot
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            slot_held_at_pause.append(False)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        except BlockingIOError:
+            slot_held_at_pause.append(True)
+        finally:
+            os.close(fd)
+        real_pause(self, seconds)
+
+    monkeypatch.setattr(SharedLimiter, "pause", pause)
+    out = backend.complete([ChatRequest([{"role": "user", "content": "say 0"}])])
+    assert out[0].error is None and [s for _, s in stub.log] == [429, 200]
+    assert slot_held_at_pause == [True]
 
 
 def test_without_a_shared_limit_the_stub_sees_the_requests_at_once(make_backend, stub):

@@ -50,6 +50,7 @@ def test_export_import_round_trip_is_lossless(tmp_path, memory_folder):
     assert out1.read_text(encoding="utf-8") == out2.read_text(encoding="utf-8")
 
 
+@pytest.mark.slow  # the same commands in process: the tests below
 def test_command_line_round_trip_info_list_and_search(tmp_path, memory_folder, run_cli):
     out = tmp_path / "out.jsonl"
     status, stdout, err = run_cli("memory", "export", str(memory_folder), str(out), cache=False)
