@@ -31,7 +31,26 @@ import json, sys
 import numpy as np
 from oslkit.interfaces import BuildContext
 from oslkit.types import ChatRequest
+from oslkit_plugins.llm import limits
 from oslkit_plugins.llm.litellm_backend import LiteLLMBackend
+
+# this process's budget decisions on the shared (wall) clock: each start let through, and each
+# pause recorded after a 429 (when it was written, and until when it holds)
+events = []
+_try_start, _pause = limits.SharedLimiter._try_start, limits.SharedLimiter.pause
+
+def try_start(self):
+    wait = _try_start(self)
+    if wait == 0:
+        events.append(["start", limits._now()])
+    return wait
+
+def pause(self, seconds):
+    t = limits._now()
+    _pause(self, seconds)
+    events.append(["pause", limits._now(), t + seconds])
+
+limits.SharedLimiter._try_start, limits.SharedLimiter.pause = try_start, pause
 
 cfg = json.loads(sys.argv[1])
 ctx = BuildContext(slot="llm_backend", rng=np.random.default_rng(0), cache_dir=cfg.pop("cache_dir"))
@@ -43,7 +62,7 @@ out = backend.complete([ChatRequest([{"role": "user", "content": f"{tag}: reques
                         for i in range(n)])
 backend.close()
 print(json.dumps({"errors": [c.error for c in out], "texts": [c.text for c in out],
-                  "calls": backend.calls}), flush=True)
+                  "calls": backend.calls, "events": events}), flush=True)
 """
 
 
@@ -92,14 +111,21 @@ def test_concurrent_processes_share_the_in_flight_limit_and_pause_after_a_429(st
     assert sum(r["calls"] for r in reports) == len(stub.log)
     # never more than 2 requests in flight across the 3 processes (each allows 10 of its own)
     assert stub.peak_in_flight <= 2, stub.peak_in_flight
-    # after a 429 (answered 0.3 s after it arrived), the sweep holds off for the Retry-After
-    # (1 s): no request arrives from any process until it is over (a margin for the time the
-    # client takes to read the answer and record the pause)
-    arrivals = sorted(t for t, _ in stub.log)
-    for t429 in (t for t, s in stub.log if s == 429):
-        answered = t429 + 0.3
-        early = [round(t - answered, 2) for t in arrivals if answered + 0.3 < t < answered + 0.9]
-        assert not early, f"requests arrived {early} s after a 429 was answered"
+    # after a 429 the sweep holds off for the Retry-After (1 s): once the pause is written, no
+    # process lets a request start until it is over. Checked on the processes' own clock, where
+    # the limiter decides: at the server a request let through just before the pause was written
+    # may still arrive after it (the client's send path takes up to ~0.3 s on a loaded CI
+    # machine), which is no breach of the limit
+    events = [e for r in reports for e in r["events"]]
+    pauses = [(written, until) for what, written, *rest in events if what == "pause"
+              for until in rest]
+    starts = [t for what, t, *_ in events if what == "start"]
+    assert len(pauses) == statuses.count(429)
+    assert all(until - written > 0.9 for written, until in pauses), pauses  # the Retry-After
+    for written, until in pauses:
+        # 0.05 s: a start decided just before the pause was written, logged a moment later
+        inside = [round(t - written, 3) for t in starts if written + 0.05 < t < until]
+        assert not inside, f"requests started {inside} s into a pause of {until - written:.2f} s"
     # the limits live under the run's cache folder, per model and server
     folders = list((tmp_path / "cache" / "llm_limits").iterdir())
     assert len(folders) == 1 and folders[0].name.startswith("openai_stub-")
