@@ -283,7 +283,8 @@ def _facts(collection: Collection, paper: PaperTables) -> Facts:
                         + (f"; plume_source.seed {', '.join(plume_seeds)}" if plume_seeds else "")))
     first, last = file_times(jobs)
     if first is not None:
-        facts.items.append(("run", _when(first) if math.isclose(first, last or first, abs_tol=60)
+        # the times are of the jobs' results files: when each job finished, not when it began
+        facts.items.append(("jobs finished", _when(first) if math.isclose(first, last or first, abs_tol=60)
                             else f"between {_when(first)} and {_when(last)}"))
     versions = sorted({str(j.value("oslkit_version")) for j in with_config
                        if j.value("oslkit_version")})
