@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -98,13 +99,14 @@ def config_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def run_sweep(tmp_path: Path, cache: Path, config_dir: Path, *launcher: str,
-              timeout: float = 900) -> tuple[int, str, Path]:
-    """The test sweep through ``launcher`` overrides, from ``tmp_path``; (status, output, the
-    sweep folder)."""
+              timeout: float = 900, env: dict[str, str] | None = None) -> tuple[int, str, Path]:
+    """The test sweep through ``launcher`` overrides, from ``tmp_path``, with ``env`` added to
+    its environment; (status, output, the sweep folder)."""
     argv = [sys.executable, "-m", "oslkit", "--multirun", "--config-dir", str(config_dir),
             *launcher, f"+experiment={','.join(ROWS)}", f"episode.trials={TRIALS}",
             f"cache_dir={cache}", "output.progress=false", "output.plot=false"]
-    proc = subprocess.run(argv, cwd=tmp_path, env=cli_env(cache), capture_output=True,
+    proc = subprocess.run(argv, cwd=tmp_path, env={**cli_env(cache), **(env or {})},
+                          capture_output=True,
                           text=True, encoding="utf-8", timeout=timeout)
     out = proc.stdout + proc.stderr
     sweeps = sorted(p for p in (tmp_path / "multirun").glob("*") if p.is_dir()) \
@@ -208,7 +210,7 @@ def _session_pids(sid: int) -> list[int]:
 
 
 @pytest.fixture
-def ray_head() -> Iterator[tuple[str, Path]]:
+def ray_head() -> Iterator[tuple[str, Path, dict[str, str]]]:
     """A Ray head on this machine (``ray start --head --block``, dashboard off) started from a
     folder of its own, in a session of its own so that teardown stops exactly its processes."""
     _skip_without("ray")
@@ -218,8 +220,12 @@ def ray_head() -> Iterator[tuple[str, Path]]:
     # a short temporary folder: Ray's unix sockets live under it (at most 107 characters)
     temp = Path(tempfile.mkdtemp(prefix="oslray-", dir="/tmp"))
     port = free_port()
+    # Ray ≥ 2.59 starts a local cluster with token authentication and refuses to start a head
+    # without a token (none is in ~/.ray on a fresh machine): the cluster gets a token of its
+    # own, which the sweep (the client) is given too; nothing is written to ~/.ray
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", PYTHONIOENCODING="utf-8",
-               LITELLM_LOCAL_MODEL_COST_MAP="True")
+               LITELLM_LOCAL_MODEL_COST_MAP="True", **auth)
     log = open(temp / "ray-start.log", "w")
     proc = subprocess.Popen(
         [str(ray), "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
@@ -237,7 +243,7 @@ def ray_head() -> Iterator[tuple[str, Path]]:
             assert proc.poll() is None, (temp / "ray-start.log").read_text()[-3000:]
             assert time.monotonic() < deadline, "the Ray head did not start in 120 s"
             time.sleep(0.5)
-        yield f"127.0.0.1:{port}", temp
+        yield f"127.0.0.1:{port}", temp, auth
     finally:
         # what `ray stop` does, for this cluster only: SIGTERM, then SIGKILL what is left
         for sig, wait_s in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 10.0)):
@@ -261,9 +267,9 @@ def ray_head() -> Iterator[tuple[str, Path]]:
 def test_a_sweep_through_a_ray_cluster_lands_in_one_folder(tmp_path, sweep_cache, config_dir,
                                                            ray_head):
     _skip_without("hydra_plugins.hydra_ray_launcher")
-    address, head_folder = ray_head
+    address, head_folder, auth = ray_head
     status, out, sweep = run_sweep(tmp_path, sweep_cache, config_dir, "hydra/launcher=ray",
-                                   f"hydra.launcher.ray.init.address={address}")
+                                   f"hydra.launcher.ray.init.address={address}", env=auth)
     assert "(_run_job pid=" in out, out[-3000:]  # the jobs ran in the cluster's workers
     check_sweep_folder(status, out, sweep)
     # the workers start in the head's folder: the jobs' (absolute) sweep folder is not there
