@@ -106,8 +106,7 @@ def run_sweep(tmp_path: Path, cache: Path, config_dir: Path, *launcher: str,
             *launcher, f"+experiment={','.join(ROWS)}", f"episode.trials={TRIALS}",
             f"cache_dir={cache}", "output.progress=false", "output.plot=false"]
     proc = subprocess.run(argv, cwd=tmp_path, env={**cli_env(cache), **(env or {})},
-                          capture_output=True,
-                          text=True, encoding="utf-8", timeout=timeout)
+                          capture_output=True, text=True, encoding="utf-8", timeout=timeout)
     out = proc.stdout + proc.stderr
     sweeps = sorted(p for p in (tmp_path / "multirun").glob("*") if p.is_dir()) \
         if (tmp_path / "multirun").is_dir() else []

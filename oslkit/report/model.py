@@ -284,7 +284,8 @@ def _facts(collection: Collection, paper: PaperTables) -> Facts:
     first, last = file_times(jobs)
     if first is not None:
         # the times are of the jobs' results files: when each job finished, not when it began
-        facts.items.append(("jobs finished", _when(first) if math.isclose(first, last or first, abs_tol=60)
+        same = math.isclose(first, last or first, abs_tol=60)
+        facts.items.append(("jobs finished", _when(first) if same
                             else f"between {_when(first)} and {_when(last)}"))
     versions = sorted({str(j.value("oslkit_version")) for j in with_config
                        if j.value("oslkit_version")})

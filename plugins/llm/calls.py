@@ -316,7 +316,6 @@ class LiteLLMCaller(LLMBackend):
         for attempt in range(cfg.max_retries + 1):
             attempts += 1
             self.calls += 1
-            response = None
             async with self._budget():
                 try:
                     response = await asyncio.wait_for(self._litellm.acompletion(
@@ -325,17 +324,16 @@ class LiteLLMCaller(LLMBackend):
                         **params), cfg.timeout_s + 1.0)
                 except asyncio.CancelledError:
                     raise
-                except asyncio.TimeoutError:
-                    failure = Failure("timeout", f"no reply within {cfg.timeout_s:g} s", True)
                 except Exception as exc:  # every failure becomes a Completion.error, never a raise
-                    failure = classify_error(exc, self._key_variable)
+                    response = None
+                    failure = classify_error(exc, self._key_variable)  # asyncio's timeout too
                     if failure.kind == "timeout":  # litellm's own wording is long and says less
                         failure = Failure("timeout", f"no reply within {cfg.timeout_s:g} s", True)
-                wait = self._backoff(attempt, failure)
-                if response is None and failure.kind == "rate_limited" and self.limiter is not None:
-                    # every job of the sweep holds off, not only this one; recorded while this
-                    # request still holds its slot, so a job waiting for that slot sees the pause
-                    self.limiter.pause(wait)
+                    wait = self._backoff(attempt, failure)
+                    if failure.kind == "rate_limited" and self.limiter is not None:
+                        # every job of the sweep holds off, not only this one; recorded while
+                        # this request still holds its slot, so a job waiting for it sees the pause
+                        self.limiter.pause(wait)
             if response is not None:
                 return self._completion(response, time.monotonic() - t0)
             if not failure.retry or attempt == cfg.max_retries:
