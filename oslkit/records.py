@@ -64,10 +64,21 @@ class TrialResult:
 
 @dataclass(frozen=True)
 class RunInfo:
-    """A run as observers see it."""
+    """A run as observers see it.
+
+    Attributes:
+        config: the resolved run config. run_dir: its output folder (None: none).
+        area: the map. n_trials: the trials an evaluation runs (0 in an RL environment, whose
+            episodes are open-ended).
+        components: the run's built components by slot (``policy``, ``sensors.chemical``, …;
+            an RL environment has no policy, encoder or retriever of the run's).
+        mode: ``"evaluation"`` (:meth:`oslkit.session.Session.run_trials`) or
+            ``"environment"`` (an RL environment drives the robots with an agent's actions).
+    """
 
     config: Any
     run_dir: Path | None
     area: SearchArea
     n_trials: int
     components: Mapping[str, Any] = field(default_factory=dict)
+    mode: str = "evaluation"

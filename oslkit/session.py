@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -21,6 +21,7 @@ from .errors import ConfigError
 from .hookspecs import hookimpl
 from .interfaces import BuildContext, Component
 from .kinds import Kind, build_order, component_kinds, slots
+from .lifecycle import RunLifecycle
 from .loop import REQUIRED_CHANNELS, EpisodeSpec, Pipeline, run_batch
 from .motion import MotionModel
 from .plugins import PluginManager, make_plugin_manager
@@ -206,12 +207,39 @@ class Session:
         margin = self.run.episode.geofence_margin_m
         if margin is None:
             return None
-        # the margin was checked with the start poses when the pipeline was built
-        return Geofence(self.pipeline.world.area, float(margin), self.pipeline.actuator)
+        area = self.build("world").area
+        # checked with the start poses when the pipeline (or the RL environment) was built
+        return Geofence(area, float(margin), self.build("actuator"))
 
-    def run_info(self) -> RunInfo:
-        return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.pipeline.world.area,
-                       n_trials=self.run.episode.trials, components=self.pipeline.components())
+    def run_info(self, components: Mapping[str, Any] | None = None,
+                 mode: str = "evaluation") -> RunInfo:
+        """The run as observers see it; ``components``: those of the run (default: the whole
+        pipeline's)."""
+        if components is None:
+            components = self.pipeline.components()
+        n_trials = self.run.episode.trials if mode == "evaluation" else 0
+        return RunInfo(config=self.cfg, run_dir=self.run_dir, area=self.build("world").area,
+                       n_trials=n_trials, components=dict(components), mode=mode)
+
+    def run_lifecycle(self, *, observers: Sequence[object] = (),
+                      components: Mapping[str, Any] | None = None,
+                      mode: str = "evaluation") -> RunLifecycle:
+        """The run's lifecycle (:mod:`oslkit.lifecycle`): the core geofence, the components
+        that observe, and ``observers``, registered for the run, around ``on_run_start`` and
+        ``on_run_end``. Every way of driving robots goes through it.
+
+        Args:
+            observers: more plugin objects for the run only (e.g. a result collector).
+            components: the run's built components (default: the whole pipeline, policy
+                included); the RL environment passes the ones it uses.
+            mode: ``"evaluation"`` (trials) or ``"environment"`` (an RL environment, whose
+                episodes are open-ended: ``RunInfo.n_trials`` is 0).
+        """
+        info = self.run_info(components, mode)
+        fence = self._geofence()
+        monitors: list[object] = [] if fence is None else [fence]
+        watching = _observing_components(info.components.values(), self.pm)
+        return RunLifecycle(self.pm, info, [*observers, *monitors, *watching])
 
     def run_trials(self, trial_ids: Sequence[int] | None = None) -> list[TrialResult]:
         """Run the configured trials in batches; observers see every stage.
@@ -224,22 +252,15 @@ class Session:
         start, heading = self.start_poses()
         ids = np.arange(len(start)) if trial_ids is None else np.asarray(trial_ids)
         size = self.run.episode.batch_size or len(ids)
-        info = self.run_info()
         self.results: list[TrialResult] = []
-        collector = _Collector(self.results)
-        self.pm.register(collector)
-        fence = self._geofence()
-        if fence is not None:
-            self.pm.register(fence)
-        watching = _observing_components(pipeline, self.pm)
-        for component in watching:
-            self.pm.register(component)
+        lifecycle = self.run_lifecycle(observers=[_Collector(self.results)])
+        lifecycle.attach()
         hook = self.pm.hook
         interrupted = False
         try:
             with pipeline.platform:  # connected for the run, disconnected on every path
                 try:
-                    hook.on_run_start(run=info)
+                    lifecycle.start()
                     for lo in range(0, len(ids), size):
                         chunk = ids[lo: lo + size]
                         run_batch(pipeline, spec, start[chunk], heading[chunk], chunk, hook)
@@ -249,13 +270,8 @@ class Session:
             interrupted = True
             raise
         finally:
-            self.pm.unregister(collector)
-            if fence is not None:
-                self.pm.unregister(fence)
-            for component in watching:
-                self.pm.unregister(component)
             self.results.sort(key=lambda r: r.trial)
-            hook.on_run_end(run=info, results=list(self.results), interrupted=interrupted)
+            lifecycle.end(self.results, interrupted=interrupted)
         return self.results
 
     def close(self) -> None:
@@ -314,13 +330,13 @@ def check_start_positions(start: StartConfig, area: SearchArea,
                 f"reach outside {where} ({area.describe()}); choose ranges inside it")
 
 
-def _observing_components(pipeline: Pipeline, pm: Any) -> list[Component]:
+def _observing_components(components: Iterable[Any], pm: Any) -> list[Component]:
     """The components that observe the run: those with methods marked ``@oslkit.hookimpl``
     (e.g. a policy that draws its belief maps at ``on_episode_end``), registered for the run's
     duration like any observer. A component registered already (by a plugin) is left alone."""
     hooks = [name for name in vars(pm.hook) if not name.startswith("_")]
     out: list[Component] = []
-    for component in pipeline.components().values():
+    for component in components:
         if component is None or pm.is_registered(component) or component in out:
             continue
         # only the hook names are looked up: getattr on any other name could run a property
@@ -328,4 +344,3 @@ def _observing_components(pipeline: Pipeline, pm: Any) -> list[Component]:
                and pm.parse_hookimpl_opts(component, name) is not None for name in hooks):
             out.append(component)
     return out
-

@@ -170,6 +170,17 @@ class Observation:
         """α: the direction the wind blows *toward*, radians from +x (paper Eq. 4)."""
         return np.arctan2(self.wind_v, self.wind_u)
 
+    def select(self, rows: np.ndarray) -> "Observation":
+        """The observation of the robots at positions ``rows`` of this batch (every channel
+        taken along the batch axis; ``agent_ids`` follow)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return Observation(step=self.step, time_s=self.time_s, agent_ids=self.agent_ids[rows],
+                           position=self.position[rows], heading_rad=self.heading_rad[rows],
+                           concentration=self.concentration[rows],
+                           concentration_norm=self.concentration_norm[rows],
+                           wind_u=self.wind_u[rows], wind_v=self.wind_v[rows],
+                           channels={k: np.asarray(v)[rows] for k, v in self.channels.items()})
+
 
 @dataclass(frozen=True)
 class Encoded:

@@ -532,3 +532,40 @@ def test_search_path_override_merges_in_order() -> None:
     assert with_search_path(["x=1"], dirs[:1]) == ["x=1"], "no plugin folder: unchanged"
     assert with_search_path(["hydra.searchpath=[file:///u]", "x=1"], dirs, ["file:///cd"]) == [
         "hydra.searchpath=['file:///cd','file:///u','pkg://alpha.conf']", "x=1"]
+
+
+# The issue's own reproduction: the example's speed clamp, asked for by its sensor, through
+# Gymnasium's make_vec (the RL environment opens the run's lifecycle, so the monitor is armed at
+# on_run_start exactly as in an evaluation run).
+_GYM_CLAMP = """
+import json, sys
+import numpy as np
+import gymnasium as gym
+import oslkit_plugins.dqn.gym as oslgym
+overrides = ["+experiment=original_moth", "output.progress=false"] + sys.argv[1:]
+envs = gym.make_vec(oslgym.ENV_ID, num_envs=4, overrides=overrides)
+envs.reset(seed=0)
+sim = envs.unwrapped.simulator
+start = sim.actuator.state.position.copy()
+for _ in range(5):
+    envs.step(np.full(4, 2))
+moved = float(np.hypot(*(sim.actuator.state.position - start).T).max())
+envs.close()
+print(json.dumps({"moved": moved}))
+"""
+
+
+def test_geofence_clamp_acts_in_the_gymnasium_vector_env(installed: Path, cache_dir: Path,
+                                                         tmp_path: Path) -> None:
+    pytest.importorskip("gymnasium", reason="the Gymnasium interface needs oslkit[rl]")
+    start = ["episode.start.mode=fixed", "episode.start.positions=[[100,0]]"]
+    free = _python(["-c", _GYM_CLAMP, *start], installed, cache_dir, tmp_path)
+    _ok(free, "make_vec without the geofence sensor")
+    fenced = _python(["-c", _GYM_CLAMP, *start, "+sensor@sensors.fence=geofence",
+                      "sensors.fence.max_speed_mps=1e-6"], installed, cache_dir, tmp_path)
+    _ok(fenced, "make_vec with the geofence sensor")
+    moved_free = json.loads(free.stdout.strip().splitlines()[-1])["moved"]
+    moved_fenced = json.loads(fenced.stdout.strip().splitlines()[-1])["moved"]
+    assert moved_free > 1.0, f"precondition: unclamped robots move (moved {moved_free})"
+    # 5 steps at ≤ 1e-6 m/s of 1 s each are ≤ 5e-6 m = 5e-4 map units (1 unit = 1 cm)
+    assert moved_fenced <= 5e-4 + 1e-12, f"the clamp did not act: moved {moved_fenced} units"

@@ -37,11 +37,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from oslkit.config import StartMode
-from oslkit.errors import ConfigError
+from oslkit.errors import ConfigError, TrialAborted
 from oslkit.loop import REQUIRED_CHANNELS, EpisodeSpec
+from oslkit.safety import fence_area
 from oslkit.session import Session, check_start_positions
-from oslkit.stepper import Stepper
-from oslkit.types import COMPASS, Observation, RobotState
+from oslkit.stepper import ContractError, Stepper
+from oslkit.types import COMPASS, Observation, Outcome, RobotState
 
 from .observation import LAYOUTS, ObservationBuilder, ObservationSpec
 from .reward import RewardConfig, reward_eq6
@@ -53,9 +54,13 @@ log = logging.getLogger("oslkit.dqn")
 #: COMPASS action on the mirrored map → the same action on the true map (down ↔ up)
 MIRRORED_ACTION = np.array([0, 3, 2, 1], dtype=np.int64)
 
-#: info["outcome"] codes
-OUTCOME_NAMES = ("running", "success", "out_of_bounds", "timeout")
-RUNNING, SUCCESS, OUT_OF_BOUNDS, TIMEOUT = range(4)
+#: info["outcome"] codes ("aborted": a safety monitor or a component ended the episode with
+#: :class:`~oslkit.errors.TrialAborted`, for a reason other than leaving the map)
+OUTCOME_NAMES = ("running", "success", "out_of_bounds", "timeout", "aborted")
+RUNNING, SUCCESS, OUT_OF_BOUNDS, TIMEOUT, ABORTED = range(5)
+#: TrialAborted's outcome → info["outcome"] code
+_ABORT_CODES = {Outcome.OUT_OF_BOUNDS: OUT_OF_BOUNDS, Outcome.ABORTED: ABORTED,
+                Outcome.TIMEOUT: TIMEOUT, Outcome.SUCCESS: SUCCESS}
 
 
 class VectorOSLEnv:
@@ -108,9 +113,10 @@ class VectorOSLEnv:
         self.actuator = session.build("actuator")
         self.area = self.world.area
         self.start = run.episode.start
-        check_start_positions(self.start, self.area)
+        margin = run.episode.geofence_margin_m
+        check_start_positions(self.start, self.area, margin)
         if self.flip_augment:
-            self._check_mirrored_starts()
+            self._check_mirrored_starts(margin)
         self.motion = run.motion
         ep = run.episode
         if ep.decision_period_steps not in (None, 1):
@@ -126,6 +132,12 @@ class VectorOSLEnv:
         self._stepper = Stepper(sensors=self.sensors, actuator=self.actuator, world=self.world,
                                 platform=self.platform, spec=self.episode, hook=session.pm.hook)
         self._connected = False
+        # the run's lifecycle, as in an evaluation run: the core geofence, the components that
+        # observe, every plugin's on_run_start (a monitor arms itself there) and on_run_end
+        components = {"plume_source": self.plume, "world": self.world, "platform": self.platform,
+                      **{f"sensors.{k}": c for k, c in self.sensors.items()},
+                      "actuator": self.actuator}
+        self._lifecycle = session.run_lifecycle(components=components, mode="environment")
         a = self.area
         self.spec = obs_spec or ObservationSpec(
             layout=observation, x_min=a.x_min, x_max=a.x_max, y_min=a.y_min, y_max=a.y_max,
@@ -157,15 +169,18 @@ class VectorOSLEnv:
         env._owns_session = True
         return env
 
-    def _check_mirrored_starts(self) -> None:
+    def _check_mirrored_starts(self, geofence_margin_m: float | None) -> None:
         st, a = self.start, self.area
+        if geofence_margin_m is not None:
+            a = fence_area(a, float(geofence_margin_m))
         if st.mode == StartMode.fixed:
             pts = np.asarray(st.positions, float) * np.array([1.0, -1.0])
         else:
             pts = np.array([[st.x_range[0], -st.y_range[0]], [st.x_range[1], -st.y_range[1]]])
         if not a.contains(pts).all():
+            where = "the map" if geofence_margin_m is None else "the geofence"
             raise ConfigError("flip_augment: the start positions mirrored across the x-axis "
-                              f"leave the map ({a.describe()}); use start ranges symmetric in y")
+                              f"leave {where} ({a.describe()}); use start ranges symmetric in y")
 
     # ------------------------------------------------------------------ episodes
     def _draw_starts(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,6 +220,7 @@ class VectorOSLEnv:
         if not self._connected:
             self.platform.connect()
             self._connected = True
+            self._lifecycle.start()
         xy, heading, self._mirror = self._draw_starts(n)
         state = self._stepper.reset(xy, heading)  # sensors, then the actuator
         self._clock = 0
@@ -237,19 +253,19 @@ class VectorOSLEnv:
         mirror = self._mirror
         true_a = np.where(mirror, MIRRORED_ACTION[a], a) if self.flip_augment else a
         old = self._hist[:, 0]
-        out = self._stepper.step(self._clock, self._ids, obs=self._last, actions=true_a,
-                                 action_set=COMPASS)
-        new = out.new_position
+        success, inside, aborted = self._advance(true_a)
+        new = self.actuator.state.position
         self._clock += 1
         self._t += 1
-        obs = self._stepper.sense(out.state, self._clock, self._ids)
+        obs = self._stepper.sense(self.actuator.state, self._clock, self._ids)
 
-        # outcomes: success first, then leaving the map; still inside at the limit = timeout
-        success, inside = out.success, out.inside
-        terminated = success | ~inside
+        # outcomes: success first, then leaving the map (or a monitor's abort); still inside
+        # at the limit = timeout
+        stopped = aborted != RUNNING
+        terminated = success | ~inside | stopped
         truncated = ~terminated & (self._t >= self.episode.max_steps)
         step_vec = new - old
-        failure = ~success & (~inside | truncated)
+        failure = ~success & (~inside | truncated | stopped)
         reward = reward_eq6(self.reward_config, success=success, failure=failure,
                             back1=old, back4=self._hist[:, 3], has_history=self._t >= 4,
                             moved=np.hypot(step_vec[:, 0], step_vec[:, 1]),
@@ -264,8 +280,9 @@ class VectorOSLEnv:
         self.env_steps += self.n_envs
 
         done = terminated | truncated
-        outcome = np.where(success, SUCCESS, np.where(~inside, OUT_OF_BOUNDS,
-                                                      np.where(truncated, TIMEOUT, RUNNING)))
+        outcome = np.where(stopped, aborted, np.where(
+            success, SUCCESS, np.where(~inside, OUT_OF_BOUNDS,
+                                       np.where(truncated, TIMEOUT, RUNNING))))
         info: dict[str, np.ndarray] = {
             "done": done, "success": success, "outcome": outcome,
             "episode_return": self._return.copy(), "episode_length": self._t.copy(),
@@ -277,6 +294,42 @@ class VectorOSLEnv:
         else:
             info["final_obs"] = vec
         return vec, reward, terminated, truncated, info
+
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One stepper step of every row with ``actions`` (true-map COMPASS ids).
+
+        A :class:`~oslkit.errors.TrialAborted` raised during the step (the core geofence, a
+        plugin's monitor) ends the rows it names where they stand, as the evaluation loop does
+        (:func:`oslkit.loop.run_batch`); the other rows repeat the step.
+
+        Returns (success, inside, aborted), each (n_envs,): ``aborted`` holds the
+        ``info["outcome"]`` code of the rows a monitor ended, RUNNING elsewhere.
+        """
+        n = self.n_envs
+        aborted = np.full(n, RUNNING, np.int64)
+        ids, obs, rows_actions = self._ids, self._last, actions
+        success, inside = np.zeros(n, bool), np.ones(n, bool)
+        while len(ids):
+            try:
+                out = self._stepper.step(self._clock, ids, obs=obs, actions=rows_actions,
+                                         action_set=COMPASS)
+            except TrialAborted as abort:
+                named = ids if abort.agent_ids is None else np.asarray(abort.agent_ids,
+                                                                       np.int64)
+                if len(np.setdiff1d(named, ids)):
+                    raise ContractError(f"TrialAborted named rows {named.tolist()}, not all of "
+                                        f"which are active (active: {ids.tolist()})") from abort
+                aborted[named] = _ABORT_CODES.get(abort.outcome, ABORTED)
+                log.debug("rows %s ended at step %d: %s", named.tolist(), self._clock,
+                          abort.reason)
+                ids = ids[~np.isin(ids, named)]
+                obs, rows_actions = self._last.select(ids), actions[ids]
+                continue
+            if len(ids) == n:  # no abort: the common case, without scattering
+                return out.success, out.inside, aborted
+            success[ids], inside[ids] = out.success, out.inside
+            break
+        return success, inside, aborted
 
     def _reset_rows(self, rows: np.ndarray, vec: np.ndarray) -> None:
         """Start new episodes in ``rows`` (at the current clock), writing their first
@@ -319,8 +372,12 @@ class VectorOSLEnv:
         """Disconnect the platform, and close the session if this env opened it
         (:meth:`from_overrides`)."""
         if self._connected:
-            self.platform.disconnect()
-            self._connected = False
+            try:
+                self.actuator.stop()  # robots at rest before the connection goes
+                self.platform.disconnect()
+            finally:
+                self._connected = False
+                self._lifecycle.end()
         if self._owns_session:
             self.session.close()
             self._owns_session = False

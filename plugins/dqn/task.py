@@ -143,6 +143,7 @@ class TrainDQNTask(Task):
             result = trainer.train(episodes=c.episodes, on_episodes=on_episodes)
         finally:
             bar.close()
+            env.close()  # the run's on_run_end; the platform disconnects
         trainer.save(latest)
         curve = trainer.curve()
         write_curve(curve, folder, f"DQN ({env.spec.layout})")
