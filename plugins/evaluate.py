@@ -21,6 +21,7 @@ from oslkit.metrics import summarize, summary_markdown
 from oslkit.progress import ProgressBar
 from oslkit.recording import DecisionRecorder, TrialRecorder, atomic_write_text, write_summary
 from oslkit.tasks import Task
+from oslkit.types import Outcome
 
 log = logging.getLogger("oslkit.evaluate")
 
@@ -41,9 +42,8 @@ class EvaluateTask(Task):
             return 0
         pipeline = session.pipeline
         area = pipeline.world.area
-        log.info("experiment %s: %d trials of policy %s on %s (%s)", run.experiment,
-                 run.episode.trials, pipeline.policy.name, pipeline.plume_source.name,
-                 area.describe())
+        log.info("experiment %s: %d trials of policy %s %s (%s)", run.experiment,
+                 run.episode.trials, pipeline.policy.name, _where(pipeline), area.describe())
         observers = []
         if run_dir is not None:
             atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(session.cfg, resolve=True))
@@ -91,15 +91,42 @@ class EvaluateTask(Task):
 
     @staticmethod
     def _keep_finished(session, why: str) -> None:
-        """Say what an unfinished run kept, and summarise it."""
+        """Say what an unfinished run kept, and summarise it. A run that stopped before any
+        trial ended says nothing here: its error (the app prints it) is its last line."""
         run, run_dir = session.run, session.run_dir
-        done = len(getattr(session, "results", []))
-        files = "trials.csv, steps.csv" if run.output.records else "trials.csv"
-        where = f" in {run_dir} ({files})" if run_dir and done else ""  # none: none written
-        log.warning("%s: %d of %d trials had finished and are kept%s", why, done,
-                    run.episode.trials, where)
-        if done and run_dir is not None:
-            write_summary(summarize(session.results, run.experiment), run_dir)
+        results = list(getattr(session, "results", []))
+        line = kept_line(why, results, run.episode.trials, run_dir, run.output.records)
+        if line:
+            log.warning("%s", line)
+        if results and run_dir is not None:
+            write_summary(summarize(results, run.experiment), run_dir)
+
+
+def kept_line(why: str, results, n_trials: int, run_dir, records: bool) -> str | None:
+    """The one line an interrupted or stopped run says about the trials it kept, or None when
+    a stopped run had ended none (then its error says it all). Aborted trials (a stale
+    sensor, the operator's abort key) are kept with their reason but did not finish: they are
+    counted apart."""
+    aborted = sum(r.outcome == Outcome.ABORTED for r in results)
+    finished = len(results) - aborted
+    if not results:
+        return None if why == "stopped" else f"{why} before any trial ended; nothing was kept"
+    files = "trials.csv, steps.csv" if records else "trials.csv"
+    where = f" in {run_dir} ({files})" if run_dir is not None else ""
+    line = f"{why}: {finished} of {n_trials} trials had finished and are kept{where}"
+    if aborted:
+        line += (f"; {aborted} more {'was' if aborted == 1 else 'were'} aborted "
+                 f"(kept in trials.csv with the reason)")
+    return line
+
+
+def _where(pipeline) -> str:
+    """Where the trials run, for the start line: the simulated plume, or the platform when
+    there is none (an arena run on a robot)."""
+    plume = pipeline.plume_source
+    if plume is not None and plume.name != "none":
+        return f"on {plume.name}"
+    return f"on platform {pipeline.platform.name}, no simulated plume"
 
 
 def finished_here(session) -> bool:
