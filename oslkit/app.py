@@ -30,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, OmegaConfBaseException,
                              ValidationError)
 
+from . import provenance
 from .config import component_config, store_configs
 from .errors import OslkitError, Terminated
 from .plugins import PluginManager, make_plugin_manager
@@ -85,11 +86,10 @@ def _compose(overrides: list[str], hydra_config: bool = False) -> DictConfig:
 
 def _validate(cfg: DictConfig, registry: Registry, pm: PluginManager | None = None) -> None:
     """Everything that can be checked without running: component configs and the start poses."""
-    from .session import Session, check_start_positions
+    from .session import Session
 
     with Session(cfg, run_dir=None, pm=pm, registry=registry) as session:
-        check_start_positions(session.run.episode.start, session.build("world").area,
-                              session.run.episode.geofence_margin_m)
+        session.check_starts()
 
 
 # ----------------------------------------------------------------------------- errors
@@ -293,16 +293,21 @@ class JobFailed(CompactHydraException):
 
 
 def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
-             launcher_pid: int | None = None) -> None:
+             launcher_pid: int | None = None, launch: provenance.Launch | None = None) -> None:
     from .session import Session
 
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    hydra_cfg = HydraConfig.get()
+    run_dir = Path(hydra_cfg.runtime.output_dir)
     # a job in a launcher's worker process (not the process that started the run)
     in_worker = launcher_pid is not None and os.getpid() != launcher_pid
+    # before anything can fail: an interrupted or failed run says what made it too
+    recorder = provenance.start_run(run_dir, cfg, launch, list(hydra_cfg.overrides.task))
     session: Session | None = None
     previous = _raise_on_sigterm()
     try:
         session = Session(cfg, run_dir=run_dir, pm=pm, registry=registry)
+        if recorder is not None:  # completes the record once the components are built
+            session.pm.register(recorder)
         task_cls, task_config = component_config(cfg.task, "task", "task", registry)
         status = task_cls(task_config).run(session)
     except OslkitError as exc:
@@ -317,6 +322,8 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
         sys.exit(getattr(exc, "exit_status", 130))
     finally:
         if session is not None:
+            if recorder is not None and session.pm.is_registered(recorder):
+                session.pm.unregister(recorder)  # the plugin manager outlives a sweep's job
             session.close()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
@@ -364,14 +371,20 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         sys.stdout.flush()  # before Hydra's help, which it prints itself
     launcher_pid = os.getpid()  # travels with _entry to a launcher's worker processes
 
+    # what started this run, for every job's provenance.json (also in a launcher's workers:
+    # it travels with _entry, as launcher_pid does)
+    launch = provenance.Launch.here(argv)
+
     @hydra.main(config_path=f"pkg://{CONFIG_MODULE}", config_name=CONFIG_NAME, version_base=None)
     def _entry(cfg: DictConfig) -> None:
-        _run_job(cfg, pm, registry, launcher_pid)
+        _run_job(cfg, pm, registry, launcher_pid, launch)
 
     saved = sys.argv
-    sys.argv = [saved[0] if saved else "oslkit", *_hydra_argv(argv, dirs)]
+    sys.argv = [saved[0] if saved else "oslkit", *_hydra_argv(argv, dirs),
+                *_sweep_provenance(argv)]
     try:
-        _entry()
+        with provenance.launching(launch):
+            _entry()
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else _fail(exc.code, 1)
     finally:
@@ -390,6 +403,21 @@ def _hydra_argv(argv: list[str], dirs: list[ConfigDir]) -> list[str]:
     argv = first + [a for a in argv if a not in _MULTIRUN_FLAGS]
     given = [a for a in _positional(argv) if _is_search_path(a)]
     return [_absolute_sweep_dir(a) for a in argv if a not in given] + with_search_path(given, dirs)
+
+
+#: the Hydra callback that writes a sweep folder's provenance.json as a multirun starts
+SWEEP_PROVENANCE = ("+hydra.callbacks.oslkit_provenance._target_="
+                    "oslkit.provenance.SweepProvenance")
+
+
+def _sweep_provenance(argv: list[str]) -> list[str]:
+    """For a multirun, the override that adds :class:`oslkit.provenance.SweepProvenance` to
+    Hydra's callbacks (an override rather than conf/config.yaml, so that an experiment that
+    sets its own callbacks keeps it); nothing for a single run, a rerun or a help flag."""
+    multirun = any(a in _MULTIRUN_FLAGS or a.upper() == "HYDRA.MODE=MULTIRUN" for a in argv)
+    if not multirun or any(a.split("=", 1)[0] in _HANDS_OFF for a in argv):
+        return []
+    return [SWEEP_PROVENANCE]
 
 
 def _absolute_sweep_dir(arg: str) -> str:

@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -31,7 +32,7 @@ from .safety import Geofence, fence_area
 from .seeding import rng_for
 from .types import SearchArea
 
-__all__ = ["Session", "check_start_positions"]
+__all__ = ["Session", "check_start_positions", "check_success_radius", "resolve_start"]
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,7 @@ class Session:
         self._components: dict[str, Component] = {}
         self._building: list[str] = []  # the slots being built, innermost last
         self._motion_model: MotionModel | None = None
+        self._start: StartConfig | None = None
         self.validate()
 
     # ------------------------------------------------------------------ building
@@ -144,12 +146,25 @@ class Session:
             single = {row.name: self._components[row.name] for row in component_kinds()
                       if not row.many}
             self._pipeline = Pipeline(sensors=sensors, **single)
-            self._check_starts()
+            self.check_starts()
         return self._pipeline
 
-    def _check_starts(self) -> None:
-        check_start_positions(self.run.episode.start, self.pipeline.world.area,
-                              self.run.episode.geofence_margin_m)
+    def check_starts(self) -> None:
+        """Raise ConfigError when the start poses leave the map (or the geofence), or all lie
+        within the success radius; builds only the world."""
+        area = self.build("world").area
+        check_start_positions(self.start_config, area, self.run.episode.geofence_margin_m)
+        check_success_radius(self.start_config, area, self.run.episode.success_radius_m)
+
+    @property
+    def start_config(self) -> StartConfig:
+        """``episode.start`` as the run uses it on this map (:func:`resolve_start`: the default
+        start ranges give way to ranges chosen from the map where they do not fit it)."""
+        if self._start is None:
+            self._start, why = resolve_start(self.run.episode.start, self.build("world").area)
+            if why:
+                log.info("%s", why)
+        return self._start
 
     # ------------------------------------------------------------------ running
     def decision_period(self) -> tuple[int, str]:
@@ -193,7 +208,7 @@ class Session:
     def start_poses(self, n_trials: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Start positions (N, 2) and headings (N,) of every trial, drawn up front so that trial
         i starts at the same place whatever the batch size."""
-        st = self.run.episode.start
+        st = self.start_config
         n = n_trials or self.run.episode.trials
         if st.mode == StartMode.fixed:
             pts = np.asarray(st.positions, dtype=float)
@@ -301,6 +316,46 @@ class _Collector:
         self.into.extend(results)
 
 
+#: the schema's default start ranges (:class:`oslkit.config.StartConfig`), made for the wind
+#: tunnel's map
+_DEFAULT_RANGES = (StartConfig().x_range, StartConfig().y_range)
+
+
+def resolve_start(start: StartConfig, area: SearchArea) -> tuple[StartConfig, str | None]:
+    """(the start config to use on ``area``, why it differs from ``start``, or None).
+
+    Random starts with the schema's default ranges (x 100…190, y −80…80: the downwind half
+    of the wind tunnel) that do not fit ``area`` — a measured field a few centimetres wide —
+    are replaced by ranges chosen from the map: the half of the map farther from the source
+    along x (to 5 % of the width from the far edge) and the middle three quarters of its
+    height. Ranges the user set (any other values), fixed starts and default ranges that fit
+    are kept, so every run whose starts fit is unchanged.
+    """
+    if start.mode != StartMode.random or (list(start.x_range), list(start.y_range)) != (
+            list(_DEFAULT_RANGES[0]), list(_DEFAULT_RANGES[1])):
+        return start, None
+    corners = np.array([[start.x_range[0], start.y_range[0]],
+                        [start.x_range[1], start.y_range[1]]])
+    if area.contains(corners).all():
+        return start, None
+    width, height = area.x_max - area.x_min, area.y_max - area.y_min
+    mid_x = area.x_min + width / 2
+    if area.source_x <= mid_x:  # the source on the low-x side: start on the high-x half
+        x_range = [mid_x, area.x_max - 0.05 * width]
+    else:
+        x_range = [area.x_min + 0.05 * width, mid_x]
+    mid_y = area.y_min + height / 2
+    y_range = [mid_y - 0.375 * height, mid_y + 0.375 * height]
+    chosen = dataclasses.replace(start, x_range=[float(v) for v in x_range],
+                                 y_range=[float(v) for v in y_range])
+    why = (f"episode.start: the default start ranges x {start.x_range[0]:g}…"
+           f"{start.x_range[1]:g}, y {start.y_range[0]:g}…{start.y_range[1]:g} do not fit this "
+           f"map ({area.describe()}); robots start in x {x_range[0]:.4g}…{x_range[1]:.4g}, "
+           f"y {y_range[0]:.4g}…{y_range[1]:.4g} (the half of the map away from the source); "
+           f"set episode.start.x_range and y_range to choose")
+    return chosen, why
+
+
 def check_start_positions(start: StartConfig, area: SearchArea,
                           geofence_margin_m: float | None = None) -> None:
     """Raise ConfigError when a configured start position (or range) leaves the map, or the
@@ -328,6 +383,22 @@ def check_start_positions(start: StartConfig, area: SearchArea,
             raise ConfigError(
                 f"episode.start.x_range={list(start.x_range)}, y_range={list(start.y_range)} "
                 f"reach outside {where} ({area.describe()}); choose ranges inside it")
+
+
+def check_success_radius(start: StartConfig, area: SearchArea, success_radius_m: float) -> None:
+    """Raise ConfigError when every start lies within the success radius of the source: every
+    trial would succeed at its first step, and the run would measure nothing."""
+    if start.mode == StartMode.fixed:
+        pts = np.asarray(start.positions, dtype=float).reshape(-1, 2)
+    else:
+        (x0, x1), (y0, y1) = start.x_range, start.y_range
+        pts = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]], dtype=float)
+    farthest_m = float(np.hypot(*(pts - area.source).T).max()) * area.unit_m
+    if len(pts) and farthest_m <= success_radius_m:
+        raise ConfigError(
+            f"episode.success_radius_m={success_radius_m:g} reaches every start (the farthest "
+            f"is {farthest_m:.3g} m from the source on a map {area.describe()}): every trial "
+            f"would succeed at once; choose a radius smaller than {farthest_m:.3g} m")
 
 
 def _observing_components(components: Iterable[Any], pm: Any) -> list[Component]:

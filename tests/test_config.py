@@ -6,6 +6,7 @@ from importlib import resources
 
 import glob
 import os
+from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
@@ -26,6 +27,10 @@ def shipped_yaml(group: str, name: str):
 
 
 EXPERIMENTS = shipped("experiment")
+#: this repository's development copy of measured PIV files (users give their own path)
+SHARED_PIV = Path(__file__).resolve().parents[2] / "shared" / "data" / "piv"
+#: the experiments that ask for measured files, and which folder of SHARED_PIV they are
+MEASURED = {"jet_moth": "pivmat_jet"}
 POLICY_OPTIONS = shipped("policy")
 
 
@@ -41,7 +46,16 @@ def small_memories(tmp_path_factory):
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_experiment_composes_and_builds(make_session, name, small_memories):
-    session = make_session(f"+experiment={name}")
+    given = []
+    plume = shipped_yaml("experiment", name).get("plume_source") or {}
+    if plume.get("data_help") and not plume.get("path"):
+        # an experiment on measured files the user gives (jet_moth): this repository's
+        # development copy of them
+        measured = SHARED_PIV / MEASURED.get(name, f"(no development copy for {name})")
+        if not measured.exists():
+            pytest.skip(f"{name} needs measured files that are not here: {measured}")
+        given = [f"plume_source.path={measured}"]
+    session = make_session(f"+experiment={name}", *given)
     shorter = []
     if session.cfg.policy.get("train_if_missing"):
         # building a DQN experiment trains its snapshot first (1000-5000 episodes, 20-40 s
@@ -56,7 +70,7 @@ def test_experiment_composes_and_builds(make_session, name, small_memories):
         shorter += [f"retriever.path={path}", f"retriever.build_overrides=[{steps}]"]
     if shorter:
         session.close()
-        session = make_session(f"+experiment={name}", *shorter)
+        session = make_session(f"+experiment={name}", *shorter, *given)
     assert session.cfg.experiment == name  # every experiment labels its results
     data = session.cfg.plume_source.get("path")
     if data and not glob.glob(str(data)) and not os.path.exists(str(data)):
@@ -71,6 +85,8 @@ def test_experiment_composes_and_builds(make_session, name, small_memories):
     for key in ("episode", "plume_source"):
         raw = OmegaConf.to_container(session.cfg[key], resolve=False)
         for sub, value in (own.get(key) or {}).items():
+            if given and (key, sub) == ("plume_source", "path"):
+                continue  # given on the command line above
             # an interpolation (`${llm_backend.decision_period_steps}`) is compared unresolved
             got = raw[sub] if isinstance(value, str) and "${" in value else session.cfg[key][sub]
             assert got == value, f"{name}: {key}.{sub}"

@@ -6,15 +6,23 @@
 # the 23 cm × 23 cm window and the jet flows along +y, decaying from ~13 m/s at y ≈ 0 to ~8 m/s
 # at the top, its centreline near x = −20 mm. Map units are millimetres (unit_m = 0.001); the
 # source is the nozzle region on the bottom edge, (−20, 0) mm. Robots start downstream (higher
-# y) on the jet and must come within 20 mm of it. The data path defaults to ../shared/data/piv
-# relative to the working folder; set OSLKIT_PIV_DATA (or plume_source.path) elsewhere.
+# y) on the jet and must come within 20 mm of it. The measured files are not shipped with
+# oslkit (they are the pivpy project's, under its licence): give their folder,
+#
+#   python -m oslkit +experiment=jet_moth plume_source.path=/path/to/pivmat_jet
 defaults:
   - override /policy: moth
   - override /plume_source: piv
 
 experiment: jet_moth
 plume_source:
-  path: ${oc.env:OSLKIT_PIV_DATA,../shared/data/piv}/pivmat_jet
+  # required: the folder of B00001.VC7 … B00003.VC7 (docs/piv.md)
+  path: ""
+  data_help: >-
+    +experiment=jet_moth replays the PIVMat air-jet snapshots B00001.VC7 … B00003.VC7 (LaVision
+    DaVis 7), which oslkit does not ship: get them from the pivpy project (repository
+    alexlib/pivpy, folder pivpy/data, BSD licence) or the PIVMat toolbox samples and
+    give their folder with plume_source.path=/path/to/pivmat_jet (docs/piv.md)
   unit_m: 0.001
   source_x: -20.0
   source_y: 0.0

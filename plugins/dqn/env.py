@@ -112,7 +112,7 @@ class VectorOSLEnv:
             raise ConfigError(f"sensors: no configured sensor provides {missing}")
         self.actuator = session.build("actuator")
         self.area = self.world.area
-        self.start = run.episode.start
+        self.start = session.start_config
         margin = run.episode.geofence_margin_m
         check_start_positions(self.start, self.area, margin)
         if self.flip_augment:

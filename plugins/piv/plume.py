@@ -29,7 +29,7 @@ from oslkit.locks import build_lock
 from oslkit.types import SearchArea, VectorFrames
 
 from .detect import PivFormat
-from .errors import PivConfigError, PivDataError
+from .errors import PivConfigError, PivDataError, PivSeriesError
 from .resample import Resample, regular_axis, resample_frames
 from .series import LoadOptions, PivSeries, expand_inputs, read_series
 from .units import Calibration
@@ -60,6 +60,9 @@ class PivConfig:
 
     #: a PIV file, a folder of them, or a glob (``runs/*.vec``); frames in natural order
     path: str = ""
+    #: what the files are and where to get them, said when ``path`` is unset or not found (an
+    #: experiment made for particular measurements names them here)
+    data_help: str = ""
     #: the format, or ``auto`` to detect it from each file's content
     format: PivFormat = PivFormat.auto
     #: mm per pixel, for files in pixels (0 = from the file, e.g. Insight's MicrometersPerPixel)
@@ -154,10 +157,17 @@ class PivPlumeSource(FramePlume):
     def __init__(self, config: PivConfig, context: Any) -> None:
         super().__init__(config, context)
         if not config.path:
-            raise PivConfigError("plume_source.path is not set: give a PIV file, a folder of "
-                                 "them or a glob (e.g. plume_source.path=data/run*.vec)")
+            raise PivConfigError("plume_source.path is not set: " + (
+                config.data_help or "give a PIV file, a folder of them or a glob (e.g. "
+                                    "plume_source.path=data/run*.vec)"))
         # Read now, so a bad file or a source outside the field is reported at startup.
-        self._ensure()
+        try:
+            self._ensure()
+        except PivSeriesError as exc:
+            if not config.data_help:
+                raise
+            raise PivSeriesError(f"plume_source.path={config.path}: {exc}; "
+                                 f"{config.data_help}") from None
 
     @classmethod
     def contract_example(cls, workdir: Path) -> dict[str, Any]:
