@@ -12,6 +12,7 @@ every installed component with its default config and checks it::
 from __future__ import annotations
 
 import asyncio
+import logging
 from typing import Any, Iterable
 
 import numpy as np
@@ -26,11 +27,12 @@ from .types import (ChatRequest, Command, Completion, Decision, Encoded, Observa
                     RobotState, SearchArea)
 
 __all__ = [
-    "check_actuator", "check_encoder", "check_llm_backend", "check_platform", "check_plume_source",
-    "check_policy", "check_world",
-    "check_component", "check_registered", "check_retriever", "check_sensor", "contract_node", "make_observation",
-    "random_positions",
-]
+    "CheckedComponents", "check_actuator", "check_component", "check_encoder",
+    "check_llm_backend", "check_platform", "check_plume_source", "check_policy",
+    "check_registered", "check_retriever", "check_sensor", "check_world", "contract_node",
+    "make_observation", "random_positions"]
+
+log = logging.getLogger(__name__)
 
 
 def _ensure(ok: Any, message: str) -> None:
@@ -279,24 +281,44 @@ def check_component(session: Any, kind: str, name: str) -> None:
 PIPELINE_KINDS = tuple(k.name for k in component_kinds() if k.check)
 
 
-def check_registered(kinds: Iterable[str] | str | None = None, *, session: Any = None) -> list[str]:
+class CheckedComponents(list):
+    """The ``kind:name`` of every component :func:`check_registered` checked (a list), and in
+    :attr:`skipped` those it could not build because an optional library is missing
+    (``kind:name`` → the one-line reason, naming the extra to install)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.skipped: dict[str, str] = {}
+
+
+def check_registered(kinds: Iterable[str] | str | None = None, *,
+                     session: Any = None) -> CheckedComponents:
     """Run :func:`check_component` on every registered component of ``kinds`` (default: all).
-    Returns the ``kind:name`` list checked."""
+
+    Returns the ``kind:name`` list checked. A component whose optional dependency is not
+    installed (:class:`oslkit.extras.MissingDependencyError`: ``policy=dqn`` without torch on a
+    core-only install) is skipped, logged with the extra that brings it and listed in the
+    result's ``skipped``; every other failure is raised."""
     from .app import compose
+    from .extras import MissingDependencyError
     from .session import Session
 
     if isinstance(kinds, str):
         kinds = [kinds]
     own = session is None
     session = session or Session(compose(["output.progress=false"]))
-    checked = []
+    checked = CheckedComponents()
     try:
         for kind in (list(kinds) if kinds is not None else PIPELINE_KINDS):
             for reg in session.registry.entries(kind):
-                check_component(session, kind, reg.name)
+                try:
+                    check_component(session, kind, reg.name)
+                except MissingDependencyError as exc:
+                    checked.skipped[f"{kind}:{reg.name}"] = str(exc)
+                    log.warning("skipped %s %r: %s", kind, reg.name, exc)
+                    continue
                 checked.append(f"{kind}:{reg.name}")
     finally:
         if own:
             session.close()
     return checked
-
