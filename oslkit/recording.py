@@ -55,6 +55,7 @@ class TrialRecorder:
         self._steps_fh: Any = None
         self._step_header: list[str] | None = None
         self._counter_names: list[str] | None = None
+        self._open = False  # between on_run_start and on_run_end
 
     @property
     def trials_path(self) -> Path:
@@ -67,14 +68,21 @@ class TrialRecorder:
     @hookimpl
     def on_run_start(self, run: RunInfo) -> None:
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self._trials_fh = open(self.trials_path, "w", newline="", encoding="utf-8")
-        if self.write_steps:
-            self._steps_fh = open(self.steps_path, "w", newline="", encoding="utf-8")
+        # the files are created with the first trial that ends (its counters make the header),
+        # so a run stopped before that leaves none rather than an empty one; a previous run's
+        # files in a reused folder go now, so that they cannot pass for this run's
+        for path in (self.trials_path, self.steps_path):
+            path.unlink(missing_ok=True)
+        self._open = True
 
     @hookimpl
     def on_episode_end(self, results: Sequence[TrialResult]) -> None:
-        if self._trials_fh is None:
+        if not self._open or not results:
             return
+        if self._trials_fh is None:
+            self._trials_fh = open(self.trials_path, "w", newline="", encoding="utf-8")
+            if self.write_steps:
+                self._steps_fh = open(self.steps_path, "w", newline="", encoding="utf-8")
         if self._counter_names is None:
             self._counter_names = sorted(results[0].counters)
             csv.writer(self._trials_fh).writerow([*TRIAL_COLUMNS, *self._counter_names])
@@ -110,6 +118,7 @@ class TrialRecorder:
             if fh is not None:
                 fh.close()
         self._trials_fh = self._steps_fh = None
+        self._open = False
 
 
 def write_summary(summary: Summary, run_dir: Path) -> tuple[Path, Path]:

@@ -28,7 +28,7 @@ import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from omegaconf import OmegaConf
 
@@ -50,6 +50,13 @@ class Row:
     experiment: str
     #: ``llm``, ``dqn`` or ``moth``: the LLM rows alone take the LLM's overrides
     kind: str
+    #: what the row sets beyond its experiment (``policy.episodes=1000``), as overrides; the
+    #: trial count, which ``--trials`` sets for every row, left out
+    settings: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        """The row's experiment and what sets it apart, as on the command line."""
+        return " ".join([f"+experiment={self.experiment}", *self.settings])
 
 
 def _row_folder() -> Path:
@@ -67,8 +74,24 @@ def rows() -> list[Row]:
         experiment = next((d["/experiment"] for d in defaults
                            if isinstance(d, dict) and "/experiment" in d), "")
         out.append(Row(str(node.row.id), int(node.row.table), str(node.row.label),
-                       str(experiment), str(node.row.kind)))
+                       str(experiment), str(node.row.kind), _own_settings(node)))
     return sorted(out, key=lambda r: (r.table, r.id))
+
+
+def _own_settings(node: Any) -> tuple[str, ...]:
+    """A row file's settings beyond its defaults list, its ``row`` block and the trial count,
+    as dotted ``key=value`` overrides."""
+    own = OmegaConf.to_container(node, resolve=False)
+    for key in ("defaults", "row"):
+        own.pop(key, None)
+    (own.get("episode") or {}).pop("trials", None)
+
+    def flat(prefix: str, value: Any) -> list[str]:
+        if isinstance(value, dict):
+            return [item for k, v in value.items() for item in flat(f"{prefix}{k}.", v)]
+        return [f"{prefix[:-1]}={value}"]
+
+    return tuple(flat("", own))
 
 
 class UsageError(Exception):
@@ -251,7 +274,7 @@ def main(argv: Sequence[str]) -> int:
     overrides = [o for o in overrides if o not in ("-m", "--multirun")]
     if args.list:
         for r in rows():
-            print(f"{r.id:<26} Table {r.table}  {r.label:<24} +experiment={r.experiment}")
+            print(f"{r.id:<26} Table {r.table}  {r.label:<24} {r.describe()}")
         return 0
     if not args.resume:
         stamp = _dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")

@@ -110,7 +110,10 @@ def kept_line(why: str, results, n_trials: int, run_dir, records: bool) -> str |
     aborted = sum(r.outcome == Outcome.ABORTED for r in results)
     finished = len(results) - aborted
     if not results:
-        return None if why == "stopped" else f"{why} before any trial ended; nothing was kept"
+        if why == "stopped":
+            return None
+        where = f" ({run_dir} holds the run's config and log)" if run_dir is not None else ""
+        return f"{why} before any trial ended: no trial was kept{where}"
     files = "trials.csv, steps.csv" if records else "trials.csv"
     where = f" in {run_dir} ({files})" if run_dir is not None else ""
     line = f"{why}: {finished} of {n_trials} trials had finished and are kept{where}"

@@ -73,7 +73,10 @@ def test_kept_line():
 
     assert kept_line("stopped", [], 10, None, True) is None
     assert kept_line("interrupted", [], 10, None, True) == (
-        "interrupted before any trial ended; nothing was kept")
+        "interrupted before any trial ended: no trial was kept")
+    assert kept_line("interrupted", [], 10, "/runs/x", True) == (
+        "interrupted before any trial ended: no trial was kept (/runs/x holds the run's config "
+        "and log)")
     line = kept_line("interrupted", [R(Outcome.SUCCESS), R(Outcome.ABORTED), R(Outcome.ABORTED)],
                      10, "/runs/x", False)
     assert line == ("interrupted: 1 of 10 trials had finished and are kept in /runs/x "
@@ -91,3 +94,22 @@ def test_the_start_line_names_the_plume_or_says_there_is_none(make_session):
     robot = SimpleNamespace(plume_source=SimpleNamespace(name="none"),
                             platform=SimpleNamespace(name="ros"))
     assert _where(robot) == "on platform ros, no simulated plume"
+
+
+class CtrlCAtStart:
+    @hookimpl
+    def on_step_start(self, step, state, agent_ids):
+        raise KeyboardInterrupt
+
+
+def test_an_interrupt_before_any_trial_ended_leaves_no_empty_trials_file(
+        make_session, tmp_path, caplog):
+    (tmp_path / "trials.csv").write_text("a previous run's trials\n")  # a reused folder
+    pm = make_plugin_manager()
+    pm.register(CtrlCAtStart())
+    session = make_session(*STARTS, run_dir=tmp_path, pm=pm)
+    with caplog.at_level(logging.INFO, logger="oslkit"):
+        assert EvaluateTask(EvaluateConfig()).run(session) == 130
+    assert not (tmp_path / "trials.csv").exists() and not (tmp_path / "steps.csv").exists()
+    said = [r.getMessage() for r in caplog.records if "no trial was kept" in r.getMessage()]
+    assert said and str(tmp_path) in said[0], said

@@ -58,6 +58,11 @@ def test_listing_and_bad_options(run_cli, capsys):
     status, out, err = run_cli("reproduce", "--list", cache=False)
     assert status == 0, err
     assert len(out.strip().splitlines()) == 27 and "t4_dqn_3000" in out
+    # each row says what sets it apart from the rows that share its experiment
+    listed = {line.split()[0]: line for line in out.strip().splitlines()}
+    assert listed["t4_dqn_3000"].endswith("+experiment=dqn_original policy.episodes=3000")
+    assert listed["t6_hint_only_0shot"].endswith("+experiment=arena_hint_only retriever.k=0")
+    assert listed["t4_moth"].endswith("+experiment=original_moth")  # the trial count is not
     for args, words in ((["--tables", "9"], "--tables: no table 9; the tables are 2, 3, 4, 5, 6"),
                         (["--rows", "t4_mouth"], "--rows: no row t4_mouth"),
                         (["--trials", "0"], "--trials must be at least 1"),
