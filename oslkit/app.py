@@ -380,8 +380,8 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         _run_job(cfg, pm, registry, launcher_pid, launch)
 
     saved = sys.argv
-    sys.argv = [saved[0] if saved else "oslkit", *_hydra_argv(argv, dirs),
-                *_sweep_provenance(argv)]
+    sys.argv = [saved[0] if saved else "oslkit",
+                *_with_overrides(_hydra_argv(argv, dirs), _sweep_provenance(argv))]
     try:
         with provenance.launching(launch):
             _entry()
@@ -418,6 +418,22 @@ def _sweep_provenance(argv: list[str]) -> list[str]:
     if not multirun or any(a.split("=", 1)[0] in _HANDS_OFF for a in argv):
         return []
     return [SWEEP_PROVENANCE]
+
+
+def _with_overrides(argv: list[str], extra: list[str]) -> list[str]:
+    """``argv`` with ``extra`` overrides next to its own: Hydra's parser takes the overrides
+    as one positional group, so one placed after a flag (``… --cfg hydra x=1``) is refused."""
+    if not extra:
+        return argv
+    skip = False
+    for i, a in enumerate(argv):
+        if skip:
+            skip = False
+        elif a.startswith("-"):
+            skip = a in _FLAGS_WITH_VALUE
+        else:
+            return argv[:i] + extra + argv[i:]
+    return argv + extra
 
 
 def _absolute_sweep_dir(arg: str) -> str:

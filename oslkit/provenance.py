@@ -43,8 +43,9 @@ from . import __version__
 from .hookspecs import hookimpl
 
 __all__ = ["FILE", "FORMAT", "PACKAGES", "Launch", "RunProvenance", "SweepProvenance",
-           "collect_system", "cpu_model", "git_state", "launching", "llm_from_components",
-           "llm_from_config", "package_versions", "read", "start_run", "write"]
+           "checkout_root", "collect_system", "cpu_model", "git_state", "launching",
+           "llm_from_components", "llm_from_config", "package_versions", "read", "record_sweep",
+           "run_record", "start_run", "write"]
 
 log = logging.getLogger("oslkit.provenance")
 

@@ -5,7 +5,9 @@ that was interrupted.
 A job with ``summary.csv`` is summarised from it (the numbers are the run's own). A job that
 stopped before writing one is summarised from ``trials.csv`` with :func:`oslkit.metrics.summarize`.
 A job whose finished trials are fewer than its ``episode.trials`` is *incomplete* (an interrupted
-run writes a summary of what it kept); a job folder with neither file is *not run*.
+run writes a summary of what it kept); a job folder with neither file is *not run*. Each job's
+``provenance.json`` (what made it: :mod:`oslkit.provenance`) is read as it is, None where the
+folder has none.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import yaml
 
 from ..errors import OslkitError
 from ..metrics import Summary, summarize
+from ..provenance import read as read_provenance
 from ..records import TrialResult
 from ..types import Outcome
 
@@ -59,6 +62,9 @@ class Job:
     source: str = ""
     note: str = ""
     finished_at: float | None = None
+    #: the folder's provenance.json (versions, commit, machine, LLM, command); None: not
+    #: recorded (a folder made before oslkit wrote it)
+    provenance: dict | None = None
 
     @property
     def experiment(self) -> str:
@@ -108,6 +114,9 @@ class Collection:
     #: "run" (the folder is one run) or "sweep"
     kind: str
     jobs: list[Job]
+    #: a sweep folder's own provenance.json (the command that launched it); None for a run
+    #: folder (its job's is the job's) or where none was recorded
+    provenance: dict | None = None
 
     def counts(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -125,7 +134,8 @@ def _is_job(path: Path) -> bool:
     return any((path / m).exists() for m in _MARKERS)
 
 
-def _natural(path: Path) -> tuple:
+def natural(path: Path) -> tuple:
+    """A sort key: ``2`` before ``10``, ``t4_moth_s2`` before ``t4_moth_s10``."""
     return tuple((0, int(t), "") if t.isdigit() else (1, 0, t)
                  for t in re.split(r"(\d+)", path.name) if t)
 
@@ -133,7 +143,7 @@ def _natural(path: Path) -> tuple:
 def _subdirs(path: Path) -> list[Path]:
     try:
         return sorted((p for p in path.iterdir() if p.is_dir() and not p.name.startswith(".")),
-                      key=_natural)
+                      key=natural)
     except OSError:
         return []
 
@@ -166,7 +176,7 @@ def collect(folder: Path) -> Collection:
         raise ReportError(f"{folder} holds no runs: no summary.csv, trials.csv or config.yaml "
                           f"in it or in its job folders")
     jobs = [read_job(p, p.relative_to(folder).as_posix()) for p in paths]
-    return Collection(folder, "sweep", jobs)
+    return Collection(folder, "sweep", jobs, read_provenance(folder))
 
 
 # ----------------------------------------------------------------------------- reading a job
@@ -176,7 +186,7 @@ def _load_yaml(path: Path) -> Any:
 
 
 def read_job(path: Path, name: str) -> Job:
-    job = Job(name=name, path=path, status="not run")
+    job = Job(name=name, path=path, status="not run", provenance=read_provenance(path))
     try:
         if (path / "config.yaml").is_file():
             job.config = _load_yaml(path / "config.yaml") or {}

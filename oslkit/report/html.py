@@ -13,7 +13,8 @@ from typing import Any, Mapping
 
 from .browser import BROWSER_HTML, BROWSER_JS, decision_data, embed_json
 from .markdown import TRAJECTORY_CAPTION
-from .model import DASH, ReportModel, Row, Section, job_label, number_attrs
+from . import provenance as prov
+from .model import DASH, ReportModel, Row, Section, decisions_text, job_label, number_attrs
 
 __all__ = ["render_html"]
 
@@ -34,6 +35,9 @@ td.paper { background: #f7f7fb; }
 tr.outside td.mark { color: #b00020; font-weight: 700; }
 tr.nojob td { color: #888; }
 tr.pooled td { font-weight: 600; background: #f3f7fb; }
+td.made { font-size: 0.85em; color: #555; }
+.note.provenance-differs { background: #fdecea; border-left-color: #b00020; }
+table.provenance td { font-size: 0.9em; }
 .muted { color: #777; font-size: 0.9em; }
 figure { margin: 0.8em 0; } figure img { max-width: 100%; height: auto; }
 figcaption { font-size: 0.85em; color: #555; }
@@ -102,7 +106,19 @@ def _row_html(section: Section, row: Row) -> str:
     if paper_cols:
         cells.append(_td("num paper paper-st", theirs["st"]))
     cells.append(_td("notes", row.notes()))
+    cells.append(_td("made", row.made_with(section.differing), _made_attrs(row)))
     return f'<tr class="{" ".join(cls)}"{attrs}>' + "".join(cells) + "</tr>"
+
+
+def _made_attrs(row: Row) -> dict[str, Any]:
+    """The row's provenance as data attributes (oslkit version, full commit, dirty), for a
+    program reading the page; none for a row without a job or one not recorded."""
+    record = row.job.provenance if row.job is not None else None
+    if record is None:
+        return {"provenance": "not recorded"} if row.job is not None else {}
+    git = record.get("git") if isinstance(record.get("git"), dict) else {}
+    return {"oslkit": record.get("oslkit") or "", "commit": git.get("commit") or "",
+            "dirty": str(bool(git.get("dirty"))).lower()}
 
 
 def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int) -> str:
@@ -111,7 +127,7 @@ def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int)
     if paper_cols:
         head += ["paper SR", "paper SR in our CI"]
     head += ["TD (m)"] + (["paper TD (m)"] if paper_cols else []) + ["ST (s)"]
-    head += (["paper ST (s)"] if paper_cols else []) + ["notes"]
+    head += (["paper ST (s)"] if paper_cols else []) + ["notes", "made with"]
     parts = [f'<section id="{_e(section.key)}" class="results-section">',
              f"<h2>{_e(section.title)}</h2>"]
     if section.note:
@@ -119,6 +135,10 @@ def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int)
     parts.append(f'<table class="results" data-section="{_e(section.key)}"><thead><tr>'
                  + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
                  + "".join(_row_html(section, r) for r in section.rows) + "</tbody></table>")
+    for note in section.provenance_notes:
+        differs = " ".join(section.differing)
+        parts.append(f'<p class="note provenance-differs" data-differs="{_e(differs)}">'
+                     f"⚠ {_e(note)}</p>")
     if section.key in figures:
         image = _img(figures[section.key], "trajectories: " + section.title)
         caption = _e(TRAJECTORY_CAPTION.format(n=n_trials))
@@ -152,8 +172,10 @@ def render_html(model: ReportModel, figures: Mapping[str, bytes], n_trials: int)
     jobs = model.decision_jobs
     if jobs:
         data = decision_data([(j, job_label(j)) for j in jobs])
+        recorded = _e(decisions_text(jobs, str))
         parts.append('<section id="decisions"><h2>Decisions</h2>'
-                     '<p class="muted">Every recorded decision of the LLM (and knn) jobs: pick a '
+                     '<p class="muted">Every recorded decision of these jobs, with what their '
+                     f"policy reported beside the action — {recorded}: pick a "
                      "job, a trial and a step.</p>" + BROWSER_HTML
                      + '<script type="application/json" id="decision-data">'
                      + embed_json(data) + "</script>"
@@ -166,6 +188,25 @@ def render_html(model: ReportModel, figures: Mapping[str, bytes], n_trials: int)
                      f"<td>{_e(j.name)}</td><td>{_e(j.experiment or DASH)}</td>"
                      f"<td>{_e(' '.join(j.overrides) or DASH)}</td>"
                      f"<td>{_e(j.status_text)}</td><td>{_e(j.source or DASH)}</td></tr>")
-    parts.append("</tbody></table></section></body></html>")
+    parts.append("</tbody></table></section>")
+    parts.append(_provenance_html(model))
+    parts.append("</body></html>")
     return "\n".join(parts)
 
+
+
+def _provenance_html(model: ReportModel) -> str:
+    """Every job's full provenance: versions, commit, packages, machine, LLM, command."""
+    head = ["job", *prov.details(None)]
+    rows = []
+    for j in model.collection.jobs:
+        cells = prov.details(j.provenance)
+        recorded = "true" if j.provenance is not None else "false"
+        rows.append(f'<tr data-job="{_e(j.name)}" data-recorded="{recorded}">'
+                    f"<td>{_e(j.name)}</td>"
+                    + "".join(f"<td>{_e(v or DASH)}</td>" for v in cells.values()) + "</tr>")
+    return ('<section id="provenance"><h2>Provenance</h2><p class="muted">What made each job, '
+            "from its provenance.json (written as the job started; &quot;not recorded&quot;: a "
+            'folder from before oslkit wrote it).</p><table class="provenance"><thead><tr>'
+            + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
+            + "".join(rows) + "</tbody></table></section>")

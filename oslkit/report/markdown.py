@@ -1,12 +1,15 @@
-"""``report.md``: the header, one table per paper table (our rows beside the published ones),
-"Other runs", the job list, and the figures as PNG files beside it."""
+"""``report.md``: the header, one table per paper table (our rows beside the published ones,
+each with what made it, and a warning where the rows were made with different versions),
+"Other runs", the job list, what made every job ("Provenance"), and the figures as PNG files
+beside it."""
 
 from __future__ import annotations
 
 from typing import Mapping
 
 from ..metrics import markdown_table
-from .model import DASH, ReportModel, Section, job_label
+from . import provenance as prov
+from .model import DASH, ReportModel, Section, decisions_text, job_label
 
 __all__ = ["render_markdown", "TRAJECTORY_CAPTION"]
 
@@ -42,6 +45,7 @@ def table_rows(section: Section) -> list[dict[str, str]]:
         if section.key != "other":
             cells["paper ST (s)"] = theirs["st"]
         cells["notes"] = row.notes()
+        cells["made with"] = row.made_with(section.differing)
         out.append({k: _esc(v) for k, v in cells.items()})
     return out
 
@@ -50,6 +54,12 @@ def jobs_rows(model: ReportModel) -> list[dict[str, str]]:
     return [{"job": _esc(j.name), "experiment": _esc(j.experiment or DASH),
              "overrides": _esc(" ".join(j.overrides) or DASH), "status": _esc(j.status_text),
              "numbers from": _esc(j.source or DASH)} for j in model.collection.jobs]
+
+
+def provenance_rows(model: ReportModel) -> list[dict[str, str]]:
+    """Every job's full provenance (``not recorded`` for a folder without provenance.json)."""
+    return [{"job": _esc(j.name), **{k: _esc(v or DASH) for k, v in prov.details(
+        j.provenance).items()}} for j in model.collection.jobs]
 
 
 def render_markdown(model: ReportModel, figures: Mapping[str, str], n_trials: int) -> str:
@@ -70,6 +80,8 @@ def render_markdown(model: ReportModel, figures: Mapping[str, str], n_trials: in
         if section.note:
             lines += [f"*{section.note}*", ""]
         lines += [markdown_table(table_rows(section)), ""]
+        for note in section.provenance_notes:
+            lines += [f"> ⚠ {note}", ""]
         if section.key in figures:
             lines += [f"![trajectories: {section.title}]({figures[section.key]})", "",
                       TRAJECTORY_CAPTION.format(n=n_trials), ""]
@@ -77,9 +89,13 @@ def render_markdown(model: ReportModel, figures: Mapping[str, str], n_trials: in
         lines += ["No job here has results yet.", ""]
     if model.decision_jobs:
         lines += ["## Decisions", "",
-                  "The LLM (and knn) jobs recorded every decision in `decisions.jsonl`: "
-                  + ", ".join(f"`{j.name}`" for j in model.decision_jobs)
+                  "These jobs recorded every decision in `decisions.jsonl`, with what their "
+                  "policy reported beside the action: " + decisions_text(model.decision_jobs)
                   + ". Browse them in `report.html` (pick a trial and a step), or print one with "
                     "`python -m oslkit decision <job folder> --trial 0 --step 5`.", ""]
     lines += ["## Jobs", "", markdown_table(jobs_rows(model)), ""]
+    lines += ["## Provenance", "",
+              "What made each job, from its `provenance.json` (written as the job started; "
+              "\"not recorded\": a folder from before oslkit wrote it).", "",
+              markdown_table(provenance_rows(model)), ""]
     return "\n".join(lines)

@@ -1,21 +1,24 @@
 """What the report says, independent of how it is drawn: the sections (one per paper table with
 our jobs beside the published rows, and "Other runs"), the cells of every row, and the header's
-facts (what was run, when, with which version and model)."""
+facts (what was run, when, with which version and model), and what made each row (its job's
+``provenance.json``: :mod:`oslkit.report.provenance`)."""
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 from .. import __version__
 from ..metrics import Summary, summarize, summary_cells
-from .collect import Collection, Job, file_times, read_trials
+from . import provenance as prov
+from .collect import Collection, Job, file_times, natural, read_trials
 from .paper import PaperRow, PaperTables
 
-__all__ = ["Facts", "Pooled", "ReportModel", "Row", "Section", "build_model", "llm_description",
-           "pool_seeds"]
+__all__ = ["Facts", "Pooled", "ReportModel", "Row", "Section", "build_model", "decisions_text",
+           "llm_description", "pool_seeds"]
 
 #: the mark in a row where the paper's SR lies outside our 95 % interval
 OUTSIDE = "✗ outside"
@@ -135,6 +138,14 @@ class Row:
     def outside(self) -> bool:
         return self.mark() == OUTSIDE
 
+    def made_with(self, also: tuple[str, ...] = ()) -> str:
+        """What made the row, in one line (:func:`oslkit.report.provenance.compact`), with the
+        values of ``also`` (what differs between the table's rows); empty without a job."""
+        if self.pooled is not None:
+            lines = {prov.compact(j.provenance, also) for j in self.pooled.jobs}
+            return lines.pop() if len(lines) == 1 else "mixed: see the jobs' rows"
+        return prov.compact(self.job.provenance, also) if self.job is not None else ""
+
     def notes(self) -> str:
         notes = []
         if self.pooled is not None:
@@ -171,6 +182,19 @@ class Section:
     title: str
     rows: list[Row]
     note: str = ""
+    #: sentences saying what the rows were made with differently (versions, commit, packages,
+    #: LLM model or dtype), and which rows say nothing of it
+    provenance_notes: list[str] = field(default_factory=list)
+    #: the keys of what differs (shown in every row's "made with")
+    differing: tuple[str, ...] = ()
+
+    def compare_provenance(self) -> None:
+        """Fill :attr:`provenance_notes` and :attr:`differing` from the rows' jobs."""
+        # in folder order (job 1 before job 2), not the table's row order
+        ordered = sorted(self.jobs, key=lambda j: natural(j.path))
+        pairs = [(j.name, j.provenance) for j in ordered]
+        self.provenance_notes = prov.difference_notes(pairs)
+        self.differing = tuple(d.key for d in prov.differences(pairs))
 
     @property
     def jobs(self) -> list[Job]:
@@ -238,12 +262,21 @@ def build_model(collection: Collection, paper: PaperTables,
              if j.name not in matched and j.config and j.status != "unreadable"]
     if other:
         sections.append(Section("other", "Other runs (no row of the paper's tables)", other))
+    for section in sections:
+        section.compare_provenance()
     default = ("oslkit report: " + collection.folder.resolve().name)
     return ReportModel(title or default, collection, paper, sections, _facts(collection, paper))
 
 
 def llm_description(job: Job) -> str | None:
-    """The LLM a job used, in words; None for a policy without one."""
+    """The LLM a job used, in words (with the dtype it ran in, where its provenance.json
+    says); None for a policy without one."""
+    words = _llm_words(job)
+    dtype = prov.llm_dtype(job.provenance) if job.provenance is not None else None
+    return f"{words}, {dtype}" if words and dtype else words
+
+
+def _llm_words(job: Job) -> str | None:
     backend = job.value("llm_backend.name")
     if backend in (None, "none"):
         return None
@@ -287,12 +320,11 @@ def _facts(collection: Collection, paper: PaperTables) -> Facts:
         same = math.isclose(first, last or first, abs_tol=60)
         facts.items.append(("jobs finished", _when(first) if same
                             else f"between {_when(first)} and {_when(last)}"))
-    versions = sorted({str(j.value("oslkit_version")) for j in with_config
-                       if j.value("oslkit_version")})
     facts.items.append(("oslkit", f"report built with oslkit {__version__} at "
-                        f"{_when(time.time())}; "
-                        + (f"runs made with {', '.join(versions)}" if versions
-                           else "the run folders do not record the version they were made with")))
+                        f"{_when(time.time())}; " + _made_with(jobs)))
+    launched = prov.describe_sweep(collection.provenance)
+    if launched:
+        facts.items.append(("sweep started by", launched))
     if paper.transcribed:
         facts.items.append(("paper's values", f"from {paper.path}"))
     else:
@@ -308,6 +340,61 @@ def _facts(collection: Collection, paper: PaperTables) -> Facts:
     if "scripted" in backends:
         facts.notes.append(SCRIPTED_NOTE)
     return facts
+
+
+def _made_with(jobs: list[Job]) -> str:
+    """Which oslkit (version and commit) made the jobs, from their provenance.json."""
+    groups: dict[str, list[str]] = {}
+    for job in jobs:
+        if job.provenance is not None:
+            key = (f"oslkit {job.provenance.get('oslkit') or '?'} @ "
+                   f"{prov.git_text(job.provenance)}")
+            groups.setdefault(key, []).append(job.name)
+    unrecorded = [j.name for j in jobs if j.provenance is None]
+    if not groups:
+        return ("what made the runs is not recorded (their folders hold no provenance.json: "
+                "made before oslkit wrote it)")
+    if len(groups) == 1 and not unrecorded:
+        text = f"runs made with {next(iter(groups))}"
+    else:
+        text = "runs made with " + "; ".join(
+            f"{key} ({'job' if len(names) == 1 else 'jobs'} {', '.join(names)})"
+            for key, names in groups.items())
+    if unrecorded:
+        text += (f"; {prov.NOT_RECORDED} for {'job' if len(unrecorded) == 1 else 'jobs'} "
+                 f"{', '.join(unrecorded)} (no provenance.json)")
+    return text + " — every job's packages, CPU, LLM and command under \"Provenance\""
+
+
+#: what every record of decisions.jsonl holds (oslkit.recording.DecisionRecorder); the rest is
+#: the policy's own
+_DECISION_BASICS = ("trial", "step", "action", "label", "heading_rad", "speed_mps")
+
+
+def decision_fields(job: Job) -> list[str]:
+    """The fields a job's policy recorded with each decision (its first record's keys beyond
+    the action and the command): what the decisions section says the job holds."""
+    try:
+        with open(job.path / "decisions.jsonl", encoding="utf-8") as fh:
+            first = json.loads(fh.readline() or "{}")
+    except (OSError, ValueError):
+        return []
+    return [k for k in first if k not in _DECISION_BASICS] if isinstance(first, dict) else []
+
+
+def decisions_text(jobs: list[Job], code: Callable[[str], str] = lambda n: f"`{n}`") -> str:
+    """Which jobs recorded their decisions and what their policy put in each record, grouped by
+    policy: ``policy llm (scenario, retrieved, prompt, …): `2`; policy dqn (q_max): `5```
+    (``code`` marks up a job's name: Markdown's backticks by default)."""
+    groups: dict[tuple[str, tuple[str, ...]], list[str]] = {}
+    for job in jobs:
+        key = (str(job.value("policy.name") or "?"), tuple(decision_fields(job)))
+        groups.setdefault(key, []).append(job.name)
+    parts = []
+    for (policy, fields), names in groups.items():
+        what = ", ".join(fields) if fields else "the action only"
+        parts.append(f"policy {policy} ({what}): " + ", ".join(code(n) for n in names))
+    return "; ".join(parts)
 
 
 def number_attrs(s: Summary) -> dict[str, Any]:

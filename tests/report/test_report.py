@@ -20,34 +20,13 @@ from oslkit.report import ReportError, build_report, collect, load_paper_tables
 from oslkit.report.figures import WorldMaps, panel_for
 from oslkit.report.model import INSIDE, OUTSIDE
 
-from _reportruns import MOTH_TRIALS, report_env
+from _reportruns import MOTH_TRIALS, md_tables as _md_tables, report_env
+from _reportruns import section as _section
 
 
 def _summary(job: Path) -> dict[str, str]:
     with open(job / "summary.csv", newline="", encoding="utf-8") as fh:
         return next(csv.DictReader(fh))
-
-
-def _md_tables(text: str) -> dict[str, list[dict[str, str]]]:
-    """{section heading: rows as {column: cell}} of a Markdown report."""
-    out: dict[str, list[dict[str, str]]] = {}
-    heading, header = "", None
-    for line in text.splitlines():
-        if line.startswith("## "):
-            heading, header = line[3:], None
-        elif line.startswith("|") and not line.startswith("|---"):
-            cells = [c.strip() for c in re.split(r"(?<!\\)\|", line)[1:-1]]
-            if header is None:
-                header = cells
-            else:
-                out.setdefault(heading, []).append(dict(zip(header, cells)))
-        elif not line.startswith("|"):
-            header = None if not line.strip() else header
-    return out
-
-
-def _section(tables: dict, number: int) -> list[dict[str, str]]:
-    return next(rows for title, rows in tables.items() if title.startswith(f"Table {number}:"))
 
 
 def _check_cells(row: dict[str, str], s: dict[str, str]) -> None:
