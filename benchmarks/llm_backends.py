@@ -23,27 +23,47 @@ route               what
 ==================  ===========================================================================
 
 It prints seconds per decision, the speed-up over ``server``, readable replies (decoded in the
-paper's ``#### <id>`` format), how many decisions agree with ``smollm2``'s, load time and peak
-memory per route, and the main job's projected time from recorded profiles of robots per
-decision step (``+experiment=flipped_3shot`` at decision period 2, the default, and 1).
+paper's ``#### <id>`` format), how many decisions agree with ``smollm2``'s (over every round),
+load time and peak memory per route, and the main job's projected time
+(``+experiment=flipped_3shot`` on a fresh cache, at decision period 2, the default, and 1):
+
+* the LLM calls: a linear fit of seconds per call against robots per call, summed over the
+  robots deciding at each decision step of recorded runs (:data:`PROFILES`);
+* the model's load as measured here (the torch routes: the one-time GGUF conversion included);
+* everything else the job does, measured by running it (``--skip-job`` leaves it out): the same
+  experiment on a fresh cache with an instant scripted LLM (``llm_backend=scripted``) takes the
+  start-up, the wind-tunnel frames, the memory build (a child process: moth episodes embedded
+  with all-MiniLM-L6-v2), the embedder's load, each decision's embedding and retrieval, the
+  steps between decisions and the outputs. Its trials' time per decision is scaled to the
+  profile's decisions, as its robots (moth-like) decide a different number of times.
+
+The projection issue 12 printed left that last part out but for a fixed 27 s (a memory build of
+21 s and 6 s of start-up measured once on another day) and so came out low (166 s for a job that
+took 219 s); without the job run it is printed as what it is, a lower bound.
 
 Usage::
 
     python benchmarks/llm_backends.py                               # every route, batch 1,5,10
     python benchmarks/llm_backends.py --routes smollm2 --batches 10 --rounds 3
+    python benchmarks/llm_backends.py --routes smollm2 --rounds 1 --skip-job   # no job run
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import logging
 import os
 import platform
+import re
 import resource
+import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -60,9 +80,59 @@ PROFILES = {
     1: ([10] * 9 + [9] * 2 + [8] * 8 + [7] * 2 + [6] * 2 + [5] * 34 + [4] * 26 + [3] * 9
         + [2] * 9 + [1] * 7),
 }
-#: the fixed part of the main job on a fresh cache (this machine, issue 12): building the memory
-#: 21 s, starting up and writing the outputs ~6 s (the model's load is measured below)
-FIXED_S = 27.0
+#: the main job, as the projection's job run starts it (with an instant scripted LLM)
+MAIN_JOB = ["+experiment=flipped_3shot", "llm_backend=scripted", "llm_backend.mode=threshold"]
+
+
+@dataclass(frozen=True)
+class JobRun:
+    """What the main job costs besides its LLM calls, from one run with an instant LLM."""
+
+    wall_s: float
+    #: the first-use memory build (the retriever's child process), from the run's log
+    build_s: float
+    #: from the first trial's start to the results: the steps, embedding and retrieval
+    trials_s: float
+    decisions: int
+
+    @property
+    def per_decision_s(self) -> float:
+        """The trials' time per decision (the steps between decisions included)."""
+        return self.trials_s / max(self.decisions, 1)
+
+    def rest_s(self, decisions: int) -> float:
+        """Everything but the LLM calls and the model's load, for a run of ``decisions``."""
+        return self.wall_s - self.trials_s + self.per_decision_s * decisions
+
+
+def _log_time(text: str, marker: str) -> datetime:
+    """The timestamp of the first line of a Hydra job log that contains ``marker``."""
+    for line in text.splitlines():
+        if marker in line:
+            return datetime.strptime(line[1:24], "%Y-%m-%d %H:%M:%S,%f")
+    raise ValueError(f"no line with {marker!r} in the job's log")
+
+
+def measure_job(period: int, workdir: Path) -> JobRun:
+    """Run the main job on a fresh cache in ``workdir`` with an instant scripted LLM deciding
+    every ``period`` steps, and read its costs from the wall clock, its log and trials.csv."""
+    cache, run_dir = workdir / "cache", workdir / "run"
+    argv = [sys.executable, "-m", "oslkit", *MAIN_JOB, f"episode.decision_period_steps={period}",
+            f"cache_dir={cache}", f"hydra.run.dir={run_dir}", "output.progress=false"]
+    t0 = time.perf_counter()
+    done = subprocess.run(argv, capture_output=True, text=True, cwd=workdir)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise SystemExit(f"the job run failed (exit {done.returncode}): "
+                         f"{(done.stderr or done.stdout).strip()[-800:]}")
+    text = (run_dir / "oslkit.log").read_text(encoding="utf-8")
+    built = re.search(r"built the memory \S+ in (\d+) s", text)
+    trials_s = (_log_time(text, "oslkit.evaluate][INFO] - results")
+                - _log_time(text, "oslkit.evaluate][INFO] - experiment ")).total_seconds()
+    with open(run_dir / "trials.csv", newline="", encoding="utf-8") as fh:
+        decisions = sum(int(r["decisions"]) for r in csv.DictReader(fh))
+    return JobRun(wall_s=wall, build_s=float(built.group(1)) if built else float("nan"),
+                  trials_s=trials_s, decisions=decisions)
 
 
 def load_prompts(path: Path) -> list[list[dict]]:
@@ -102,6 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--prompts", type=Path, default=PROMPTS)
     ap.add_argument("--max-tokens", type=int, default=160, help="the LLM policy's default")
+    ap.add_argument("--skip-job", action="store_true",
+                    help="do not run the main job with an instant LLM: the projection is then "
+                         "a lower bound (the LLM calls and the model's load only)")
     ap.add_argument("--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
@@ -161,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
                         s["paper"] += sum(decode_action(c.text).method == "paper" for c in out)
                         s["prompt"] += sum(c.prompt_tokens for c in out)
                         s["gen"] += sum(c.completion_tokens for c in out)
-                        actions[(route, b)] = [decode_action(c.text).action for c in out]
+                        # every round's, not the last one's: the agreement column counts them all
+                        actions.setdefault((route, b), []).extend(
+                            decode_action(c.text).action for c in out)
                         print(f"  {route:<15} batch {b:>2}: {wall / len(out):6.2f} s/decision", flush=True)
         finally:
             for route, be in backends.items():
@@ -200,26 +275,54 @@ def main(argv: list[str] | None = None) -> int:
         i = info[route]
         print(f"  {route:<15} {i['dtype']:<17} load {i['load_s']:5.1f} s{' (converted)' if i['converted'] else '':<12} "
               f"peak {i['peak_mb']:.0f} MB")
-    # projection: a linear fit of seconds per call against batch size, over recorded profiles
     if len(batches) >= 2:
-        print()
-        print(f"projected main job (+experiment=flipped_3shot on a fresh cache: the calls of a "
-              f"recorded run's profile + {FIXED_S:.0f} s memory build and start-up + the load "
-              f"above, the torch routes' with the conversion; the embedding of the scenarios adds ~0.05 s a step):")
-        for route in routes:
-            xs = np.array(batches, dtype=float)
-            ys = np.array([np.median(walls[(route, b)]) for b in batches])
-            slope, icpt = np.polyfit(xs, ys, 1)
-            cells = []
-            # a fresh cache converts the GGUF first: the torch routes share the first one's load
-            load = info[route]["load_s"] if route == "server" else max(
-                info[r]["load_s"] for r in routes if r != "server")
-            for period, profile in PROFILES.items():
-                calls = sum(icpt + slope * n for n in profile)
-                cells.append(f"period {period}: {calls + FIXED_S + load:5.0f} s "
-                             f"({calls / sum(profile):.2f} s/decision over {sum(profile)})")
-            print(f"  {route:<15} " + "   ".join(cells))
+        job = None
+        if not args.skip_job:
+            print(f"\n# running the main job with an instant LLM for the projection "
+                  f"({' '.join(MAIN_JOB)}, period 2, fresh cache) …", flush=True)
+            with tempfile.TemporaryDirectory() as workdir:
+                job = measure_job(2, Path(workdir))
+        print_projection(routes, batches, walls, info, job)
     return 0
+
+
+def print_projection(routes: list[str], batches: list[int], walls: dict, info: dict,
+                     job: JobRun | None) -> None:
+    """The main job's projected time per route and decision period, with what it is made of."""
+    print()
+    print("projected main job (+experiment=flipped_3shot on a fresh cache) = the LLM calls (a "
+          "linear fit of seconds per call against robots per call, over the robots deciding at "
+          "each decision step of a recorded run) + the model's load above (the torch routes "
+          "share the first one's, which converts the GGUF)"
+          + (" + the rest of the job, measured" if job else ""))
+    if job is None:
+        print("  LOWER BOUNDS: the rest of the job was not run (--skip-job): the start-up, the "
+              "wind-tunnel frames, the memory build (~20-30 s), the embedder's load, each "
+              "decision's embedding and retrieval, the steps between decisions and the outputs "
+              "are left out")
+    else:
+        print(f"  the rest: the same job with an instant scripted LLM took {job.wall_s:.0f} s "
+              f"(memory build {job.build_s:.0f} s; trials {job.trials_s:.0f} s over "
+              f"{job.decisions} decisions, {job.per_decision_s:.3f} s each, scaled to the "
+              f"profile's decisions; measured at period 2, applied to period 1 too, where it "
+              f"counts the steps between decisions that period 1 does not have)")
+    xs = np.array(batches, dtype=float)
+    for route in routes:
+        ys = np.array([np.median(walls[(route, b)]) for b in batches])
+        slope, icpt = np.polyfit(xs, ys, 1)
+        # a fresh cache converts the GGUF first: the torch routes share the first one's load
+        load = info[route]["load_s"] if route == "server" else max(
+            info[r]["load_s"] for r in routes if r != "server")
+        cells = []
+        for period, profile in PROFILES.items():
+            calls = sum(icpt + slope * n for n in profile)
+            decisions = sum(profile)
+            rest = job.rest_s(decisions) if job else 0.0
+            total = calls + load + rest
+            parts = f"{calls:.0f} calls + {load:.0f} load" + (f" + {rest:.0f} rest" if job else "")
+            cells.append(f"period {period}: {'≥ ' if job is None else ''}{total:5.0f} s "
+                         f"({parts}; {calls / decisions:.2f} s/decision over {decisions})")
+        print(f"  {route:<15} " + "   ".join(cells))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.metadata as md
 import logging
 import os
+from dataclasses import dataclass
 from typing import Iterable, Mapping
 
 import pluggy
@@ -20,8 +21,8 @@ import pluggy
 from . import hookspecs
 from .errors import PluginError
 
-__all__ = ["DISABLE_ENV", "ENTRY_POINT_GROUP", "PluginManager", "disabled_from_env",
-           "make_plugin_manager"]
+__all__ = ["DISABLE_ENV", "ENTRY_POINT_GROUP", "HOOK_SORTS", "PluginHooks", "PluginManager",
+           "disabled_from_env", "hook_sort", "make_plugin_manager", "plugin_hooks"]
 
 log = logging.getLogger(__name__)
 
@@ -111,3 +112,69 @@ def _warn_unknown(unknown: set[str], where: str, installed: set[str]) -> None:
         log.warning("%s names %s, but no installed plugin has that name, so it disables nothing; "
                     "installed plugins: %s", where, ", ".join(map(repr, new)),
                     ", ".join(sorted(installed)))
+
+
+# ----------------------------------------------------------------------------- what plugins do
+#: the three sorts of hook (see :mod:`oslkit.hookspecs`), in the order listings show them
+HOOK_SORTS = ("registration", "observer", "veto")
+
+#: every hook, in the order oslkit.hookspecs defines them (listings follow it, not the alphabet)
+_HOOK_ORDER: dict[str, int] = {
+    name: i for i, name in enumerate(n for n, f in vars(hookspecs).items()
+                                     if hasattr(f, f"{hookspecs.PROJECT}_spec"))}
+
+
+def hook_sort(name: str) -> str:
+    """``registration`` (``register_*``: called once when a run or command starts),
+    ``veto`` (first result wins: ``override_command``) or ``observer`` (``on_*``)."""
+    if name.startswith("register_"):
+        return "registration"
+    spec = getattr(hookspecs, name, None)
+    opts = getattr(spec, f"{hookspecs.PROJECT}_spec", None) or {}
+    return "veto" if opts.get("firstresult") else "observer"
+
+
+@dataclass(frozen=True)
+class PluginHooks:
+    """One loaded plugin and the hooks it implements, by sort.
+
+    A plugin with observer or veto hooks takes part in every run, whatever the config selects
+    (an e-stop that vetoes every command), unlike the components it registers, which act only
+    when a config names them; listings show both so such a plugin is never invisible.
+    """
+
+    name: str
+    #: the distribution and version it came from; None for a plugin registered in code
+    distribution: str | None
+    version: str | None
+    registration: tuple[str, ...] = ()
+    observer: tuple[str, ...] = ()
+    veto: tuple[str, ...] = ()
+
+    @property
+    def runtime(self) -> tuple[str, ...]:
+        """The hooks called in every run: observers, then vetoes."""
+        return self.observer + self.veto
+
+    @property
+    def hooks(self) -> tuple[str, ...]:
+        return self.registration + self.observer + self.veto
+
+
+def plugin_hooks(pm: pluggy.PluginManager) -> list[PluginHooks]:
+    """Every plugin registered with ``pm`` (loaded ones: disabled plugins are not), by name,
+    with its distribution where known and the hooks it implements in hookspec order."""
+    dists = getattr(pm, "distributions", {})
+    out = []
+    for name, plugin in pm.list_name_plugin():
+        if plugin is None:  # a blocked (disabled) name
+            continue
+        names = sorted((c.name for c in pm.get_hookcallers(plugin) or ()),
+                       key=lambda n: (_HOOK_ORDER.get(n, len(_HOOK_ORDER)), n))
+        by_sort: dict[str, list[str]] = {s: [] for s in HOOK_SORTS}
+        for hook in names:
+            by_sort[hook_sort(hook)].append(hook)
+        dist, version = dists.get(name, (None, None))
+        out.append(PluginHooks(name, dist, version,
+                               **{s: tuple(hooks) for s, hooks in by_sort.items()}))
+    return sorted(out, key=lambda p: p.name)

@@ -50,27 +50,37 @@ def _tail(text: str, n: int = 3000) -> str:
     return text[-n:] if len(text) > n else text
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The example installed with pip into a temporary target folder (built from a copy, so the
-    build's egg-info and build/ folders never land in the repository)."""
+def _pip_install(source: Path, target: Path, cwd: Path) -> None:
+    """pip-install the distribution in ``source`` into the folder ``target`` (offline, no
+    dependencies); skips the test where this environment cannot build a wheel offline.
+
+    Nothing is installed into the test environment itself: the distribution lives in
+    ``target`` (a temporary folder, removed with it) and is seen only by the subprocesses given
+    it on PYTHONPATH, so it cannot leak into other tests."""
     # Probe in a subprocess: importing setuptools here would patch distutils in the test process.
     probe = subprocess.run([sys.executable, "-c", _CAN_BUILD], capture_output=True, text=True,
                            timeout=TIMEOUT_S)
     if probe.returncode != 0:
         pytest.skip("pip cannot build the example offline without build isolation: "
                     + (probe.stdout.strip() or probe.stderr.strip()[-300:]))
+    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
+           "--no-index", "--disable-pip-version-check", "--no-input", "--quiet",
+           "--target", str(target), str(source)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=cwd)
+    assert proc.returncode == 0, (f"pip could not install {source.name} (exit {proc.returncode}):"
+                                  f"\n{_tail(proc.stdout)}\n{_tail(proc.stderr)}")
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The example installed with pip into a temporary target folder (built from a copy, so the
+    build's egg-info and build/ folders never land in the repository)."""
     base = tmp_path_factory.mktemp("example_plugin")
     source = base / "src"
     shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns(
         "build", "*.egg-info", "__pycache__"))
     target = base / "site"
-    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
-           "--no-index", "--disable-pip-version-check", "--no-input", "--quiet",
-           "--target", str(target), str(source)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=base)
-    assert proc.returncode == 0, (f"pip could not install the example (exit {proc.returncode}):\n"
-                                  f"{_tail(proc.stdout)}\n{_tail(proc.stderr)}")
+    _pip_install(source, target, base)
     assert (target / "oslkit_example" / "__init__.py").exists(), "pip installed no package"
     return target
 
@@ -122,6 +132,112 @@ def test_plugins_command_lists_the_example(installed: Path, cache_dir: Path, tmp
         f"the geofence plugin is not listed as expected:\n{proc.stdout}")
 
 
+def test_plugins_command_shows_the_geofences_run_time_hooks(installed: Path, cache_dir: Path,
+                                                          tmp_path: Path) -> None:
+    proc = _oslkit(["plugins"], installed, cache_dir, tmp_path)
+    _ok(proc, "python -m oslkit plugins")
+    fence = next(ln for ln in proc.stdout.splitlines()
+                 if ln.startswith("oslkit_example_geofence "))
+    assert "in every run: on_run_start, on_run_end, override_command (veto)" in fence, fence
+    hooks = proc.stdout.split("Hooks each plugin implements", 1)[1]
+    line = next(ln for ln in hooks.splitlines() if ln.split()[:1] == ["oslkit_example_geofence:"])
+    assert line.split(None, 1)[1] == ("registration: register_sensors; observer: on_run_start, "
+                                      "on_run_end; veto: override_command"), line
+    assert "In every run: oslkit_example_geofence" in hooks, hooks
+
+
+# ------------------------------------------------------------- a plugin that only implements hooks
+#: A third party's e-stop, as its own distribution: no component, no config folder, only an
+#: observer and a veto hook. It halts every robot in every run, whatever the config selects.
+_ESTOP_PYPROJECT = """\
+[build-system]
+requires = ["setuptools>=68"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "oslkit-test-estop"
+version = "0.3.1"
+dependencies = ["oslkit"]
+
+[project.entry-points.oslkit]
+test_estop = "oslkit_test_estop"
+
+[tool.setuptools]
+packages = ["oslkit_test_estop"]
+"""
+_ESTOP_MODULE = """\
+import logging
+
+import numpy as np
+
+from oslkit import hookimpl
+from oslkit.types import Command
+
+log = logging.getLogger("oslkit_test_estop")
+
+
+@hookimpl
+def on_run_start(run):
+    log.warning("e-stop armed: every command is replaced by a stop")
+
+
+@hookimpl
+def override_command(observation, command):
+    return Command(heading_rad=command.heading_rad, speed_mps=np.zeros_like(command.speed_mps))
+"""
+
+
+@pytest.fixture(scope="module")
+def estop(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The hooks-only e-stop distribution pip-installed into a temporary target folder."""
+    base = tmp_path_factory.mktemp("estop_plugin")
+    source = base / "src"
+    (source / "oslkit_test_estop").mkdir(parents=True)
+    (source / "pyproject.toml").write_text(_ESTOP_PYPROJECT, encoding="utf-8")
+    (source / "oslkit_test_estop" / "__init__.py").write_text(_ESTOP_MODULE, encoding="utf-8")
+    target = base / "site"
+    _pip_install(source, target, base)
+    assert any(target.glob("oslkit_test_estop-0.3.1.dist-info")), sorted(target.iterdir())
+    return target
+
+
+def test_a_hooks_only_plugin_is_listed_with_its_hooks(estop: Path, cache_dir: Path,
+                                                       tmp_path: Path) -> None:
+    proc = _oslkit(["plugins"], estop, cache_dir, tmp_path)
+    _ok(proc, "python -m oslkit plugins")
+    row = next((ln for ln in proc.stdout.splitlines() if ln.startswith("test_estop ")), None)
+    assert row is not None, f"the hooks-only plugin is not listed:\n{proc.stdout}"
+    assert row.split()[1:3] == ["oslkit-test-estop", "0.3.1"], row
+    assert row.rstrip().endswith("in every run: on_run_start, override_command (veto)"), row
+    hooks = proc.stdout.split("Hooks each plugin implements", 1)[1]
+    line = next(ln for ln in hooks.splitlines() if ln.split()[:1] == ["test_estop:"])
+    assert line.split(None, 1)[1] == "observer: on_run_start; veto: override_command", line
+    assert "In every run: test_estop" in hooks, hooks
+    # disabled, it is listed as such and with no hooks
+    env = {**_env(estop, cache_dir), "OSLKIT_DISABLE_PLUGINS": "test_estop"}
+    proc = subprocess.run([sys.executable, "-m", "oslkit", "plugins"], capture_output=True,
+                          text=True, encoding="utf-8", timeout=TIMEOUT_S, cwd=tmp_path, env=env)
+    _ok(proc, "python -m oslkit plugins with the e-stop disabled")
+    rows = [ln for ln in proc.stdout.splitlines() if "test_estop" in ln]
+    assert len(rows) == 1 and rows[0].rstrip().endswith("disabled (OSLKIT_DISABLE_PLUGINS)"), rows
+    assert "No loaded plugin implements an observer or veto hook." in proc.stdout
+
+
+def test_a_hooks_only_plugin_acts_in_every_run(estop: Path, cache_dir: Path,
+                                               tmp_path: Path) -> None:
+    """What the listing warns of: with nothing in the config naming it, the e-stop halts a
+    moth run's robots (they time out where they started)."""
+    run_dir = tmp_path / "run"
+    proc = _oslkit(["+experiment=original_moth", "episode.trials=2", "episode.time_limit_s=5",
+                    f"cache_dir={cache_dir}", f"hydra.run.dir={run_dir}", *QUIET],
+                   estop, cache_dir, tmp_path)
+    _ok(proc, "a moth run with the e-stop installed")
+    assert "e-stop armed" in proc.stdout + proc.stderr
+    trials = _rows(run_dir / "trials.csv")
+    assert [r["outcome"] for r in trials] == ["timeout", "timeout"], trials
+    assert all(float(r["distance_m"]) == 0.0 for r in trials), trials
+
+
 def test_experiment_with_the_example_components(installed: Path, cache_dir: Path,
                                                 tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
@@ -147,9 +263,16 @@ def test_plugins_command_shows_the_config_folder(installed: Path, cache_dir: Pat
         assert provided in main, f"{provided!r} missing from {main!r}"
     section = proc.stdout.split("Config folders", 1)[-1].splitlines()
     folders = [ln.split() for ln in section if ln.strip()[:1].isdigit()]
-    assert [f[1] for f in folders[:2]] == ["pkg://oslkit.conf", "pkg://oslkit_example.conf"], (
-        f"oslkit's own folder should come first, then the example's:\n{proc.stdout}")
-    location = Path(folders[1][-1])
+    # oslkit's own folder first, then the plugins' by plugin name (first-party plugins with a
+    # config folder of their own, such as llm_osl_paper's rows, sort among them)
+    assert folders[0][1] == "pkg://oslkit.conf", (
+        f"oslkit's own folder should come first:\n{proc.stdout}")
+    plugins = [f[3] for f in folders[1:]]  # "2. pkg://… plugin <name> <location>"
+    assert plugins == sorted(plugins) and "oslkit_example" in plugins, (
+        f"the plugins' folders should follow, by plugin name:\n{proc.stdout}")
+    example = folders[1 + plugins.index("oslkit_example")]
+    assert example[1] == "pkg://oslkit_example.conf", example
+    location = Path(example[-1])
     assert location == installed / "oslkit_example" / "conf", (
         f"the example's folder should be the installed package data, not {location}")
     assert (location / "experiment" / "gaussian_zigzag.yaml").is_file()

@@ -133,3 +133,80 @@ def test_entry_points_can_be_left_out():
     assert Registry.from_plugin_manager(pm).names("policy") == []
     pm = make_plugin_manager(disabled=["moth"])
     assert "moth" not in Registry.from_plugin_manager(pm).names("policy")
+
+
+# ----------------------------------------------------------------------------- the listing
+class _Watcher:
+    """A plugin object with observer and veto hooks only (pluggy names it after ``__name__``)."""
+
+    __name__ = "test_watcher"
+
+    @hookimpl
+    def on_episode_end(self, results):
+        pass
+
+    @hookimpl
+    def on_run_start(self, run):
+        pass
+
+    @hookimpl
+    def override_command(self, observation, command):
+        return None
+
+
+class _Idle:
+    """A plugin object that implements no hook at all."""
+
+    __name__ = "test_idle"
+
+
+def test_plugin_hooks_sorts_each_plugins_hooks(fake_plugin):
+    from oslkit.plugins import hook_sort, plugin_hooks
+
+    spiral = fake_plugin("test_spiral_plugin", {"policy": {"test_spiral": SpiralPolicy}})
+    pm = make_plugin_manager(load_entry_points=False, plugins=[spiral, _Watcher(), _Idle()])
+    got = {p.name: p for p in plugin_hooks(pm)}
+    assert sorted(got) == ["test_idle", "test_spiral_plugin", "test_watcher"]
+    watcher = got["test_watcher"]
+    # in hookspec order (on_run_start before on_episode_end), not the order of definition
+    assert (watcher.registration, watcher.observer, watcher.veto) == (
+        (), ("on_run_start", "on_episode_end"), ("override_command",))
+    assert watcher.runtime == ("on_run_start", "on_episode_end", "override_command")
+    assert watcher.distribution is None  # registered in code, not from a distribution
+    assert got["test_spiral_plugin"].registration == ("register_policies",)
+    assert got["test_spiral_plugin"].runtime == () and got["test_idle"].hooks == ()
+    assert [hook_sort(h) for h in ("register_commands", "on_step_end", "override_command")] == [
+        "registration", "observer", "veto"]
+    # an installed (entry-point) plugin carries its distribution; a disabled one is not loaded
+    pm = make_plugin_manager(disabled=["dqn"])
+    moth = {p.name: p for p in plugin_hooks(pm)}["moth"]
+    assert (moth.distribution, moth.registration) == ("oslkit", ("register_policies",))
+    assert "dqn" not in {p.name for p in plugin_hooks(pm)}
+
+
+def test_the_listing_shows_plugins_that_only_implement_hooks(fake_plugin):
+    import io
+
+    from oslkit.cli import plugins_command
+
+    spiral = fake_plugin("test_spiral_plugin", {"policy": {"test_spiral": SpiralPolicy}})
+    pm = make_plugin_manager(plugins=[spiral, _Watcher(), _Idle()], disabled=["dqn"])
+    out = io.StringIO()
+    assert plugins_command([], pm=pm, out=out) == 0
+    lines = out.getvalue().splitlines()
+    rows = {ln.split()[0]: ln for ln in lines if ln.startswith("test_")}
+    assert rows["test_watcher"].split(None, 1)[1] == (
+        "(registered in code)  in every run: on_run_start, on_episode_end, override_command (veto)")
+    assert rows["test_spiral_plugin"].endswith("policy: test_spiral")
+    assert rows["test_idle"].endswith("(implements no hooks)")
+    assert any(ln.startswith("moth ") and "oslkit " in ln for ln in lines)
+    hooks = out.getvalue().split("Hooks each plugin implements", 1)[1].split("By kind:")[0]
+    assert "  test_watcher:  " in hooks and (
+        "observer: on_run_start, on_episode_end; veto: override_command") in hooks
+    assert "test_spiral_plugin:" in hooks and "registration: register_policies" in hooks
+    assert "In every run: test_watcher\n" in hooks
+    assert "  dqn:" not in hooks, "a disabled plugin implements nothing"
+    # --kind lists the plugins of that kind only
+    out = io.StringIO()
+    assert plugins_command(["--kind", "policy"], pm=pm, out=out) == 0
+    assert "test_spiral_plugin" in out.getvalue() and "test_watcher" not in out.getvalue()

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, List, Optional, Sequence
 
+from omegaconf import OmegaConf
+
 from oslkit.errors import ConfigError
 from oslkit.interfaces import BuildContext, Retriever
 from oslkit.types import Encoded, Experience, Retrieved
@@ -22,9 +24,10 @@ from oslkit.types import Encoded, Experience, Retrieved
 from .catalog import build_files
 from .embedders import make_embedder
 from .jsonl import import_records, read_jsonl
-from .store import MemoryStore, StoreConfig, StoreMode, open_store
+from .store import MEMORY_DEPENDENCIES, MemoryStore, StoreConfig, StoreMode, open_store
 
-__all__ = ["QdrantConfig", "QdrantRetriever"]
+__all__ = ["QdrantConfig", "QdrantRetriever", "build_command", "build_memory_folder",
+           "describe_build", "describe_build_config"]
 
 log = logging.getLogger("oslkit.memory")
 
@@ -44,8 +47,9 @@ class QdrantConfig(StoreConfig):
     #: run-private memory with no folder to lock (only with path and url unset)
     import_jsonl: Optional[str] = None
     #: when ``path`` holds no memory yet, build one there first, by running
-    #: ``python -m oslkit +experiment=build_memory task.path=<path> <build_overrides…>`` (moth
-    #: teacher, original map) in a child process; the next runs reuse it
+    #: ``python -m oslkit +experiment=build_memory task.path=<path> <build_overrides…>`` in a
+    #: child process (by default the moth teacher on the original wind-tunnel map;
+    #: build_overrides change that: arena_3shot's build in the arena); the next runs reuse it
     build_if_missing: bool = False
     build_overrides: List[str] = field(default_factory=list)
 
@@ -63,13 +67,60 @@ class QdrantConfig(StoreConfig):
                              "FILE.jsonl DIR` instead")
 
 
+def build_command(config: QdrantConfig, into: Path, log_dir: Path, cache_dir: Path) -> list[str]:
+    """The command line that builds ``config``'s memory into the folder ``into``."""
+    import sys
+
+    return [sys.executable, "-m", "oslkit", "+experiment=build_memory", f"task.path={into}",
+            f"task.collection={config.collection}", f"task.embedder={config.embedder}",
+            f"cache_dir={cache_dir}", f"hydra.run.dir={log_dir}", "output.progress=false",
+            *config.build_overrides]
+
+
+def describe_build(argv: Sequence[str]) -> str:
+    """What the build command ``argv`` builds from, read from the config it composes (Hydra's
+    ``--cfg all``, in a child process like the build itself: a Hydra run cannot compose a
+    second config in-process): "the moth_alternate teacher on plume source arena (setup arena,
+    original map), 20 episodes". Where that config cannot be composed, the overrides it was
+    given (the build then fails and says why)."""
+    import subprocess
+
+    done = subprocess.run([*argv, "--cfg", "all", "--resolve"], capture_output=True, text=True)
+    try:
+        if done.returncode != 0:
+            raise ValueError(f"exit {done.returncode}")
+        return describe_build_config(OmegaConf.create(done.stdout))
+    except Exception as exc:  # the description must never be what stops a build
+        log.debug("could not compose the memory build's config (%s): %s", exc,
+                  (done.stderr or "").strip()[-300:])
+        return "`" + " ".join(a for a in argv[3:] if not a.startswith(
+            ("task.path=", "hydra.run.dir=", "cache_dir=", "output.progress="))) + "`"
+
+
+def describe_build_config(cfg: Any) -> str:
+    """"the <policy> teacher on plume source <plume> (setup <setup>, original map), N episodes"
+    from a composed build config with its ``hydra`` node (group options by the names they were
+    chosen by: ``moth_alternate``, not the component's ``moth``)."""
+    choices = OmegaConf.select(cfg, "hydra.runtime.choices", default=None) or {}
+    teacher = choices.get("policy") or OmegaConf.select(cfg, "policy.name")
+    plume = choices.get("plume_source") or OmegaConf.select(cfg, "plume_source.name")
+    where = [f"setup {choices['setup']}"] if choices.get("setup") else []
+    flip = OmegaConf.select(cfg, "plume_source.flip", default=None)
+    if flip is not None:
+        where.append("flipped map" if flip else "original map")
+    trials = OmegaConf.select(cfg, "episode.trials", default=None)
+    return (f"the {teacher} teacher on plume source {plume}"
+            + (f" ({', '.join(where)})" if where else "")
+            + (f", {trials} episodes" if trials is not None else ""))
+
+
 def build_memory_folder(path: Path, config: QdrantConfig, cache_dir: Path) -> None:
     """Build the memory at ``path`` unless it exists, with the user-facing builder command in a
     child process (a Hydra run cannot compose a second config in-process). A lock file makes
     concurrent runs wait for one build instead of racing."""
     import fcntl
     import subprocess
-    import sys
+    import time
 
     if path.exists() and any(path.iterdir()):
         return
@@ -81,24 +132,26 @@ def build_memory_folder(path: Path, config: QdrantConfig, cache_dir: Path) -> No
             return  # another run built it while we waited
         tmp, log_dir = files.building, files.log_dir
         shutil.rmtree(tmp, ignore_errors=True)
-        argv = [sys.executable, "-m", "oslkit", "+experiment=build_memory", f"task.path={tmp}",
-                f"task.collection={config.collection}", f"task.embedder={config.embedder}",
-                f"cache_dir={cache_dir}", f"hydra.run.dir={log_dir}", "output.progress=false",
-                *config.build_overrides]
-        log.info("no memory in %s yet: building it (moth teacher, original map); log in %s",
-                 path, log_dir)
+        argv = build_command(config, tmp, log_dir, cache_dir)
+        # say what is built from the build's own config, not from what the default build is
+        # (an arena memory is built in the arena, by its moth_alternate teacher)
+        log.info("no memory in %s yet: building it from %s; log in %s", path,
+                 describe_build(argv), log_dir)
+        t0 = time.monotonic()
         done = subprocess.run(argv, capture_output=True, text=True)
         if done.returncode != 0:
             tail = (done.stderr or done.stdout).strip().splitlines()[-5:]
             raise ConfigError(f"building the memory {path} failed (exit {done.returncode}): "
                               + " | ".join(tail) + f" — command: {' '.join(argv[1:])}")
         tmp.rename(path)  # complete or absent: an interrupted build is never mistaken for a memory
+        log.info("built the memory %s in %.0f s", path, time.monotonic() - t0)
 
 
 class QdrantRetriever(Retriever):
     """Top-k experiences per robot from a Qdrant collection (local folder, memory or server)."""
 
     Config = QdrantConfig
+    dependencies = MEMORY_DEPENDENCIES
 
     def __init__(self, config: QdrantConfig, context: BuildContext) -> None:
         super().__init__(config, context)
