@@ -71,10 +71,31 @@ def _pip_install(source: Path, target: Path, cwd: Path) -> None:
                                   f"\n{_tail(proc.stdout)}\n{_tail(proc.stderr)}")
 
 
+def _already_installed() -> Path | None:
+    """The folder holding the ``oslkit_example`` package where the example is installed in the
+    test environment itself (a contributor's ``pip install -e examples/oslkit-example``), else
+    None. A second copy in a target folder would then register every plugin name twice."""
+    import importlib.metadata as md
+    import importlib.util
+
+    try:
+        md.distribution("oslkit-example")
+    except md.PackageNotFoundError:
+        return None
+    spec = importlib.util.find_spec("oslkit_example")
+    if spec is None or spec.origin is None:
+        return None
+    return Path(spec.origin).resolve().parent.parent
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The example installed with pip into a temporary target folder (built from a copy, so the
-    build's egg-info and build/ folders never land in the repository)."""
+    """The example as installed: where the test environment has it installed already (e.g.
+    editable), that install; else installed with pip into a temporary target folder (built
+    from a copy, so the build's egg-info and build/ folders never land in the repository)."""
+    present = _already_installed()
+    if present is not None:
+        return present
     base = tmp_path_factory.mktemp("example_plugin")
     source = base / "src"
     shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns(
@@ -201,6 +222,15 @@ def estop(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
+def _in_every_run(listing: str) -> list[str]:
+    """The plugins the listing says act in every run (other installed plugins may too: the
+    example's geofence, where the example is installed in the test environment itself)."""
+    for line in listing.splitlines():
+        if line.strip().startswith("In every run:"):
+            return [name.strip() for name in line.split(":", 1)[1].split(",")]
+    return []
+
+
 def test_a_hooks_only_plugin_is_listed_with_its_hooks(estop: Path, cache_dir: Path,
                                                        tmp_path: Path) -> None:
     proc = _oslkit(["plugins"], estop, cache_dir, tmp_path)
@@ -212,7 +242,7 @@ def test_a_hooks_only_plugin_is_listed_with_its_hooks(estop: Path, cache_dir: Pa
     hooks = proc.stdout.split("Hooks each plugin implements", 1)[1]
     line = next(ln for ln in hooks.splitlines() if ln.split()[:1] == ["test_estop:"])
     assert line.split(None, 1)[1] == "observer: on_run_start; veto: override_command", line
-    assert "In every run: test_estop" in hooks, hooks
+    assert "test_estop" in _in_every_run(hooks), hooks
     # disabled, it is listed as such and with no hooks
     env = {**_env(estop, cache_dir), "OSLKIT_DISABLE_PLUGINS": "test_estop"}
     proc = subprocess.run([sys.executable, "-m", "oslkit", "plugins"], capture_output=True,
@@ -220,7 +250,7 @@ def test_a_hooks_only_plugin_is_listed_with_its_hooks(estop: Path, cache_dir: Pa
     _ok(proc, "python -m oslkit plugins with the e-stop disabled")
     rows = [ln for ln in proc.stdout.splitlines() if "test_estop" in ln]
     assert len(rows) == 1 and rows[0].rstrip().endswith("disabled (OSLKIT_DISABLE_PLUGINS)"), rows
-    assert "No loaded plugin implements an observer or veto hook." in proc.stdout
+    assert "test_estop" not in _in_every_run(proc.stdout)
 
 
 def test_a_hooks_only_plugin_acts_in_every_run(estop: Path, cache_dir: Path,
