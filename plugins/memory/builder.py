@@ -253,6 +253,22 @@ def select(steps: list[Step], *, dedup: bool, limit: int,
     return steps, dropped
 
 
+def _chosen(session: Any, group: str) -> str:
+    """The option chosen for ``group`` (``plume_source: arena``, ``policy: moth_alternate``:
+    Hydra's choice where the run came from the command line, which says more than the
+    component's name, ``filament`` or ``moth``), else the component's name."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        if HydraConfig.initialized():
+            choice = HydraConfig.get().runtime.choices.get(group)
+            if choice:
+                return str(choice)
+    except Exception:  # no Hydra run (the Python API): the component's name says enough
+        pass
+    return str(getattr(session.pipeline, group).name)
+
+
 # ---------------------------------------------------------------------------- the task
 class BuildMemoryTask(Task):
     """Runs the configured episodes and stores the labelled scenarios as experiences."""
@@ -271,6 +287,12 @@ class BuildMemoryTask(Task):
             raise ConfigError("task.teacher=llm writes the reasoning with the run's language "
                               "model, but llm_backend=none; choose one (llm_backend=…), or use "
                               "task.teacher=moth")
+        if pipeline.encoder is None or pipeline.encoder.name == "none":
+            # the memory holds scenario texts: without an encoder that writes them, the build
+            # would run every episode and store nothing
+            raise ConfigError("task=build_memory stores the scenario texts an encoder writes, "
+                              "but encoder=none; set encoder=scenario (as "
+                              "+experiment=build_memory does)")
         threshold = self._threshold(pipeline.policy)
         # Open the memory first: a locked folder or an embedder mismatch is reported before
         # the episodes run, not after.
@@ -351,14 +373,16 @@ class BuildMemoryTask(Task):
             reasonings, sources = llm_reasonings(session.pipeline.llm_backend, kept, actions,
                                                  reasonings, config,
                                                  session.pipeline.world.environment)
-        plume = session.pipeline.plume_source.name
+        plume, teacher_policy = _chosen(session, "plume_source"), _chosen(session, "policy")
+        episodes = session.run.episode.trials
         experiences = [
             Experience(scenario=s.scenario, reasoning=r, action=a, metadata={
                 "trial": s.trial, "step": s.step, "x": s.x, "y": s.y,
                 "concentration": s.concentration, "wind_u": s.wind_u, "wind_v": s.wind_v,
                 "threshold": threshold, "policy_action": s.policy_action,
                 "teacher": config.teacher.value, "reasoning_source": src,
-                "experiment": session.run.experiment, "plume_source": plume})
+                "experiment": session.run.experiment, "plume_source": plume,
+                "policy": teacher_policy, "episodes": episodes})
             for s, a, r, src in zip(kept, actions, reasonings, sources)]
         if existing and config.if_exists == IfExists.overwrite:
             store.clear()

@@ -33,7 +33,8 @@ from .store import StoreConfig, open_store
 
 __all__ = ["BUILD_HINT", "BuildFiles", "BuildRecord", "MEMORY_FOLDER", "MemoryEntry", "Origin",
            "build_files", "build_record", "default_cache_dir", "describe", "disk_usage",
-           "memory_names", "memory_root", "origin", "provenance", "resolve", "scan"]
+           "describe_build", "memory_names", "memory_root", "origin", "provenance", "resolve",
+           "scan"]
 
 log = logging.getLogger("oslkit.memory")
 
@@ -173,11 +174,9 @@ def build_record(path: Path) -> BuildRecord | None:
                                    default=None) if hydra_yaml.is_file() else None
         chosen = dict(choices) if choices else {}
         episodes = summary.get("episodes", OmegaConf.select(cfg, "episode.trials"))
-        parts = [chosen.get(group) or OmegaConf.select(cfg, f"{group}.name")
-                 for group in ("plume_source", "policy")]
-        parts.append(f"{episodes} episodes" if episodes is not None else None)
-        detail = ", ".join(str(p) for p in parts if p)
-        built_from = f"{cfg.get('experiment', '?')}" + (f": {detail}" if detail else "")
+        plume, policy = (chosen.get(group) or OmegaConf.select(cfg, f"{group}.name")
+                         for group in ("plume_source", "policy"))
+        built_from = describe_build(cfg.get("experiment", "?"), plume, policy, episodes)
     except Exception as exc:  # a missing or hand-edited config only loses the provenance
         log.debug("unreadable build config in %s: %s", log_dir, exc)
     stored = summary.get("total_in_collection")
@@ -200,15 +199,28 @@ def disk_usage(path: Path) -> tuple[int, Optional[datetime]]:
     return size, datetime.fromtimestamp(newest) if newest else None
 
 
+def describe_build(experiment: Any, plume_source: Any = None, policy: Any = None,
+                   episodes: Any = None) -> str:
+    """How a build is described wherever it is shown (``memory list``, ``memory info``, the
+    first-use build's log): "experiment: plume source, teacher policy, N episodes", from the
+    build log or from the experiences' own metadata alike."""
+    parts = [str(p) for p in (plume_source, policy) if p]
+    if episodes is not None:
+        parts.append(f"{episodes} episodes")
+    return f"{experiment}" + (f": {', '.join(parts)}" if parts else "")
+
+
 def provenance(points: Any) -> Optional[str]:
-    """"experiment: plume source" from the experiences' metadata (most frequent first)."""
+    """What the experiences were built from, from their own metadata (:func:`describe_build`;
+    several builds appended into one memory: most experiences first); for a memory without a
+    build log."""
     seen: Counter[str] = Counter()
     for _, exp, _ in points:
         meta = exp.metadata or {}
         if meta.get("experiment"):
-            plume = meta.get("plume_source")
-            seen[str(meta["experiment"]) + (f": {plume}" if plume else "")] += 1
-    return ", ".join(k for k, _ in seen.most_common()) or None
+            seen[describe_build(meta["experiment"], meta.get("plume_source"),
+                                meta.get("policy"), meta.get("episodes"))] += 1
+    return "; ".join(k for k, _ in seen.most_common()) or None
 
 
 def _meta_json(path: Path) -> dict[str, Any]:

@@ -197,3 +197,25 @@ def test_a_memory_being_built_is_listed_as_such(tmp_path):
         fcntl.flock(lock, fcntl.LOCK_EX)
         (entry,) = scan(root)
     assert (entry.name, entry.note) == ("arena_moth", "being built by a run now")
+
+
+def test_a_build_reads_the_same_from_its_log_and_from_its_experiences(cache, tmp_path, run_cli):
+    """The same build described one way wherever it is shown: the listing of a copy of the
+    first-use build without its build log reads the experiences' own metadata, and says what
+    the build log says."""
+    import shutil
+
+    copy = tmp_path / "cache" / "memory" / "copied"
+    shutil.copytree(cache / "memory" / "windtunnel_moth", copy)
+    assert not build_files(copy).log_dir.exists()
+    status, out, err = run_cli("memory", "list", "--cache-dir", str(tmp_path / "cache"),
+                               cache=False)
+    assert status == 0, err
+    assert _rows(out)["copied"]["built from"] == BUILT_FROM
+
+
+def test_build_memory_without_an_encoder_is_one_clear_error(run_cli, tmp_path):
+    status, out, err = run_cli("task=build_memory", "episode.trials=1",
+                               f"task.path={tmp_path / 'm'}", "task.embedder=hashing")
+    assert status == 2, out + err
+    assert "encoder=none; set encoder=scenario" in out + err
