@@ -17,7 +17,7 @@ import sys
 import threading
 import warnings
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, NoReturn, Sequence
 
 import hydra
 from hydra import compose as hydra_compose
@@ -26,6 +26,7 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import (CompactHydraException, ConfigCompositionException,
                           MissingConfigException, OverrideParseException)
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import (ConfigAttributeError, ConfigKeyError, OmegaConfBaseException,
                              ValidationError)
@@ -57,6 +58,8 @@ _FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--info", "-i", "--config
 _HANDS_OFF = {"--help", "-h", "--hydra-help", "--info", "-i", "--shell-completion", "-sc",
               "--config-path", "-cp", "--config-name", "-cn", "--experimental-rerun", "--version"}
 _CONFIG_DIR = {"--config-dir", "-cd"}
+#: flags with which Hydra prints the config instead of running the job
+_PRINT_ONLY = {"--cfg", "-c"}
 
 
 def _load(pm: PluginManager | None = None) -> tuple[PluginManager, Registry, list[ConfigDir]]:
@@ -84,12 +87,19 @@ def _compose(overrides: list[str], hydra_config: bool = False) -> DictConfig:
                              return_hydra_config=hydra_config)
 
 
-def _validate(cfg: DictConfig, registry: Registry, pm: PluginManager | None = None) -> None:
-    """Everything that can be checked without running: component configs and the start poses."""
+def _validate(cfg: DictConfig, registry: Registry, pm: PluginManager | None = None, *,
+              dependencies: bool = True) -> None:
+    """Everything that can be checked without running: component configs, the libraries the
+    chosen components declare (unless ``dependencies`` is false) and the start poses."""
+    from .extras import MissingDependencyError
     from .session import Session
 
-    with Session(cfg, run_dir=None, pm=pm, registry=registry) as session:
-        session.check_starts()
+    try:
+        with Session(cfg, run_dir=None, pm=pm, registry=registry) as session:
+            session.check_starts()
+    except MissingDependencyError:
+        if dependencies:
+            raise
 
 
 # ----------------------------------------------------------------------------- errors
@@ -265,8 +275,37 @@ def _is_search_path(override: str) -> bool:
 
 
 def _fail(message: str, status: int = 2) -> int:
-    sys.stderr.write(f"oslkit: error: {message}\n")
+    """Print a user error the one way oslkit prints every one: ``oslkit: error: <message>`` on
+    stderr, as the last line; returns the exit status to end with."""
+    return _last_line(f"oslkit: error: {message}", status)
+
+
+def _last_line(line: str, status: int) -> int:
+    """Write ``line`` to stderr after whatever went to stdout before (so that a terminal shows
+    it last); returns ``status``."""
+    sys.stdout.flush()
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
     return status
+
+
+def _file_handlers(logger: logging.Logger) -> list[logging.FileHandler]:
+    """The file handlers a record of ``logger`` reaches (in a run: Hydra's ``oslkit.log``)."""
+    found: list[logging.FileHandler] = []
+    current: logging.Logger | None = logger
+    while current is not None:
+        found += [h for h in current.handlers if isinstance(h, logging.FileHandler)]
+        current = current.parent if current.propagate else None
+    return found
+
+
+def _log_to_files(message: str) -> None:
+    """Record ``message`` as an ERROR in the run's log file only: the console gets the one
+    ``oslkit: error:`` line instead, not a timestamped copy of it as well."""
+    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, "%s", (message,), None)
+    for handler in _file_handlers(log):
+        if record.levelno >= handler.level:
+            handler.handle(record)
 
 
 # ----------------------------------------------------------------------------- entry
@@ -288,8 +327,38 @@ class JobFailed(CompactHydraException):
     There the job raises this instead of exiting: ``sys.exit`` would kill a Ray worker (Ray
     then reports a crashed worker with a traceback and runs the job again, up to 3 times) and
     reach joblib and submitit as a bare exit status. Hydra records the job as failed; after the
-    other jobs of the batch have run, the launching process prints its overrides and this one
-    line, and exits with status 1."""
+    other jobs of the batch have run, the launching process prints the job's overrides and
+    raises the error again — as a :class:`JobExit` (:meth:`__reduce__`), whose one line
+    :func:`run_hydra` prints last, exiting with the job's status.
+
+    Args:
+        line: the line to print (``oslkit: error: … (outputs in …)``).
+        exit_status: the status the launching process exits with (the error's).
+    """
+
+    def __init__(self, line: str, exit_status: int = 1) -> None:
+        super().__init__(line)
+        self.line = line
+        self.exit_status = exit_status
+
+    def __reduce__(self) -> tuple[type, tuple[str, int]]:
+        # The job's result reaches the launching process pickled, and there it must not stay a
+        # CompactHydraException: Hydra would print the line, then a hint to set
+        # HYDRA_FULL_ERROR for a traceback that does not exist (below our line), and exit 1.
+        # A SystemExit passes Hydra's error report untouched, on to run_hydra.
+        return (JobExit, (self.line, self.exit_status))
+
+
+class JobExit(SystemExit):
+    """A :class:`JobFailed` as the launching process receives it (unpickled): :func:`run_hydra`
+    prints ``line`` as the last line and exits with ``code``, the job's status."""
+
+    def __init__(self, line: str, status: int = 1) -> None:
+        super().__init__(status)
+        self.line = line
+
+    def __reduce__(self) -> tuple[type, tuple[str, int]]:
+        return (JobExit, (self.line, int(self.code or 1)))
 
 
 def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
@@ -303,6 +372,8 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
     # before anything can fail: an interrupted or failed run says what made it too
     recorder = provenance.start_run(run_dir, cfg, launch, list(hydra_cfg.overrides.task))
     session: Session | None = None
+    error: OslkitError | None = None
+    status = 0
     previous = _raise_on_sigterm()
     try:
         session = Session(cfg, run_dir=run_dir, pm=pm, registry=registry)
@@ -311,10 +382,7 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
         task_cls, task_config = component_config(cfg.task, "task", "task", registry)
         status = task_cls(task_config).run(session)
     except OslkitError as exc:
-        log.error("%s", exc)
-        if in_worker:
-            raise JobFailed(f"oslkit: error: {exc} (outputs in {run_dir})") from None
-        sys.exit(exc.exit_status)
+        error = exc  # reported once the session is closed: what closing logs comes before it
     except KeyboardInterrupt as exc:
         log.warning("%s; outputs so far are in %s",
                     "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted",
@@ -327,10 +395,28 @@ def _run_job(cfg: DictConfig, pm: PluginManager, registry: Registry,
             session.close()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+    if error is not None:
+        _job_failed(error, run_dir, in_worker, sweep=hydra_cfg.mode == RunMode.MULTIRUN)
     if status:
         if in_worker:
-            raise JobFailed(f"oslkit: the job ended with status {status} (outputs in {run_dir})")
+            raise JobFailed(f"oslkit: the job ended with status {status} (outputs in {run_dir})",
+                            status)
         sys.exit(status)
+
+
+def _job_failed(exc: OslkitError, run_dir: Path, in_worker: bool, sweep: bool) -> NoReturn:
+    """End a job that stopped on a user error (a component's config rejected at build, a
+    missing library, a service that failed mid-run): the message goes to the run's log, and to
+    stderr as the last line, ``oslkit: error: …``, with the error's exit status — no traceback.
+    A sweep's job also says which job it was: where its outputs are.
+
+    In a launcher's worker process the job raises :class:`JobFailed` instead, whose one line
+    the launching process prints after the batch (see there why it cannot exit)."""
+    _log_to_files(str(exc))
+    message = f"{exc} (outputs in {run_dir})" if sweep or in_worker else str(exc)
+    if in_worker:
+        raise JobFailed(f"oslkit: error: {message}", exc.exit_status)
+    sys.exit(_fail(message, exc.exit_status))
 
 
 def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
@@ -347,7 +433,9 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
         point = overrides
         try:
             for point in _sweep_points(overrides):
-                _validate(_compose(point), registry, pm)
+                # printing the config (--cfg) runs nothing: it needs no optional library
+                _validate(_compose(point), registry, pm,
+                          dependencies=not any(a in _PRINT_ONLY for a in argv))
             if any(a in _MULTIRUN_FLAGS or a.upper() == "HYDRA.MODE=MULTIRUN" for a in argv):
                 point = overrides
                 problem = _check_launcher(_sweep_points(overrides)[0])
@@ -385,6 +473,8 @@ def run_hydra(argv: list[str], pm: PluginManager | None = None) -> int:
     try:
         with provenance.launching(launch):
             _entry()
+    except JobExit as exc:  # a sweep job that failed in a launcher's worker (JobFailed)
+        return _last_line(exc.line, int(exc.code or 1))
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else _fail(exc.code, 1)
     finally:
@@ -402,7 +492,9 @@ def _hydra_argv(argv: list[str], dirs: list[ConfigDir]) -> list[str]:
     first = [a for a in argv if a in _MULTIRUN_FLAGS]
     argv = first + [a for a in argv if a not in _MULTIRUN_FLAGS]
     given = [a for a in _positional(argv) if _is_search_path(a)]
-    return [_absolute_sweep_dir(a) for a in argv if a not in given] + with_search_path(given, dirs)
+    kept = [_absolute_sweep_dir(a) for a in argv if a not in given]
+    # next to the other overrides: after a flag (`x=1 --cfg job`) Hydra's parser refuses it
+    return _with_overrides(kept, with_search_path(given, dirs))
 
 
 #: the Hydra callback that writes a sweep folder's provenance.json as a multirun starts

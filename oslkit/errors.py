@@ -1,10 +1,13 @@
 """User-facing errors.
 
 Anything derived from :class:`OslkitError` is a user mistake or an environment problem with a
-message that says what was wrong, where, and what is allowed. The command line prints the
-message (no traceback) and exits with the error's ``exit_status`` (2 for a mistake in the
-command or config, 3 for a service that failed during the run); library callers can catch the
-class.
+message that says what was wrong, where, and what is allowed. The command line prints every one
+the same way, whether it is raised while the config is checked at startup or while the job runs
+(a component built at run start, a service lost mid-run): ``oslkit: error: <message>`` (a
+subcommand's: ``oslkit <command>: error: …``), the last line on stderr, also in the run's
+``oslkit.log`` once there is a run, no traceback; it exits with the error's ``exit_status`` (2
+for a mistake in the command or config or a missing library, 3 for a service that failed
+during the run). Library callers can catch the class.
 """
 
 from __future__ import annotations

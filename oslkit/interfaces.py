@@ -23,6 +23,7 @@ from typing import Any, Callable, ClassVar, Mapping, Sequence
 
 import numpy as np
 
+from .extras import Dependency
 from .types import (
     WIND_RELATIVE, ActionSet, ChatRequest, Command, Completion, Decision, Encoded, Experience,
     Observation, Retrieved, RobotState, SearchArea,
@@ -144,6 +145,10 @@ class Component(ABC):
     #: Config slots this component cannot work without (they must not be ``none``), e.g. an
     #: LLM policy's ``("encoder", "llm_backend")``; checked at startup, and built first.
     requires: ClassVar[tuple[str, ...]] = ()
+    #: Optional libraries this component needs (:class:`oslkit.extras.Dependency`), e.g. a DQN
+    #: policy's ``(Dependency("torch", extra="dqn"),)``; looked up (not imported) at startup, so
+    #: that one error names everything a run lacks before anything is built.
+    dependencies: ClassVar[tuple[Dependency, ...]] = ()
     #: How often a policy that needs this component should decide, in loop steps, when
     #: ``episode.decision_period_steps`` is left at null (the bundled CPU model: 5, because each
     #: of its answers takes seconds). None: no suggestion (every step).

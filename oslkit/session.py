@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .config import RunConfig, StartConfig, StartMode, component_config, run_config
 from .errors import ConfigError
+from .extras import check_dependencies
 from .hookspecs import hookimpl
 from .interfaces import BuildContext, Component
 from .kinds import Kind, build_order, component_kinds, slots
@@ -67,16 +68,29 @@ class Session:
         return OmegaConf.select(self.cfg, slot) if "." in slot else self.cfg.get(slot)
 
     def validate(self) -> None:
-        """Check every component's config (its own checks included) and that every slot a
-        chosen component ``requires`` is set, without building anything; fix the build order."""
+        """Check every component's config (its own checks included), that every slot a
+        chosen component ``requires`` is set, and that the libraries the chosen components and
+        the task declare (``dependencies``) are installed, without building or importing
+        anything; fix the build order.
+
+        Raises:
+            ConfigError: a config mistake (the first one found).
+            MissingDependencyError: every library the run lacks, in one message.
+        """
+        def chosen_name(node: Any) -> str:  # the option a slot chose: dqn for policy=dqn
+            return str(node["name"] if isinstance(node, (dict, DictConfig)) else node)
+
         requires: dict[str, tuple[str, ...]] = {}
         self._classes: dict[str, type] = {}
+        #: (what the user chose, e.g. "policy=dqn"; its class; its typed config)
+        choices: list[tuple[str, type, Any]] = []
         slot_kinds = slots((self.cfg.get("sensors") or {}).keys())
         #: the run's component slots and their kinds (sensors: one slot per key)
         self._kinds: dict[str, Kind] = dict(slot_kinds)
         for slot, row in slot_kinds:
-            cls, _ = component_config(self._node(slot), row.name, slot, self.registry)
+            cls, config = component_config(self._node(slot), row.name, slot, self.registry)
             self._classes[slot] = cls
+            choices.append((f"{slot}={chosen_name(self._node(slot))}", cls, config))
             requires[slot] = tuple(getattr(cls, "requires", ()))
             for needed in requires[slot]:
                 chosen = str((self.cfg.get(needed) or {}).get("name", "none"))
@@ -86,7 +100,10 @@ class Session:
                         f"{slot}={self._node(slot)['name']} needs {needed} to be set, but "
                         f"{needed}=none; choose one of: {', '.join(options) or '(none installed)'}")
         if self.cfg.get("task") is not None:
-            component_config(self.cfg.task, "task", "task", self.registry)
+            task_cls, task_config = component_config(self.cfg.task, "task", "task", self.registry)
+            choices.append((f"task={chosen_name(self.cfg.task)}", task_cls, task_config))
+        # after the config checks (a misspelt key is the first thing to fix), before any build
+        check_dependencies(choices)
         try:
             self.build_order = build_order(slot_kinds, requires)
         except ValueError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING, Any, ClassVar
 
+from .extras import Dependency
 from .interfaces import NoConfig
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -22,6 +23,8 @@ class Task(ABC):
 
     Config: ClassVar[type] = NoConfig
     name: ClassVar[str] = ""
+    #: Optional libraries the task needs (as a component's ``dependencies``), checked at startup.
+    dependencies: ClassVar[tuple[Dependency, ...]] = ()
 
     def __init__(self, config: Any) -> None:
         self.config = config

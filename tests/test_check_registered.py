@@ -45,9 +45,9 @@ def test_check_registered_skips_and_lists_components_whose_extras_are_missing(
     # the core components are still checked ...
     assert {"policy:moth", "plume_source:windtunnel", "sensor:chemical"} <= checked
     # ... and those whose extras are missing are skipped, each with the extra to install
-    assert "pip install 'oslkit[dqn]'" in skipped["policy:dqn"]
+    assert "pip install torch==2.13.0 'oslkit[dqn]'" in skipped["policy:dqn"]
     assert "pip install 'oslkit[hardware]'" in skipped["sensor:mq3_serial"]
-    assert "pip install 'oslkit[memory]'" in skipped["retriever:qdrant"]
+    assert "pip install torch==2.13.0 'oslkit[memory]'" in skipped["retriever:qdrant"]
     assert not checked & set(skipped)
     # and the log says so, one line each
     assert "skipped policy 'dqn'" in proc.stderr

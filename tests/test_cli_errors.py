@@ -1,10 +1,16 @@
 """Bad input through the real command line: exit status 2, a clear message, no traceback, and
-no output folder."""
+no output folder; and errors raised while the job runs (a component rejected when it is built,
+a service lost mid-run), printed in the same style: ``oslkit: error: …``, the last line on
+stderr, also in the run's ``oslkit.log``."""
 
 from __future__ import annotations
 
+import pickle
 import re
+import subprocess
+import sys
 from importlib import resources
+from pathlib import Path
 
 import pytest
 
@@ -50,6 +56,7 @@ def test_bad_input_is_reported_clearly(run_cli, tmp_path, case):
     for pattern in patterns:
         assert re.search(pattern, err), f"stderr does not match {pattern!r}:\n{err}"
     assert err.startswith("oslkit: error:")
+    assert _last_line(err).startswith("oslkit: error:") and "[ERROR]" not in out + err
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "multirun").exists()
 
 
@@ -102,3 +109,119 @@ def test_help_lists_the_commands_then_hydras_groups(run_cli):
     for name in ("reproduce", "report", "plugins", "memory", "hardware"):
         assert re.search(rf"^  python -m oslkit {name}\s+\S", commands, re.M), (name, commands)
     assert re.search(r"^row: t2_flipped_0shot", hydra_help, re.M)
+
+
+# ----------------------------------------------------------------------------- while the job runs
+#: the command line with one more plugin (argv[1]): ``refused`` registers a policy whose
+#: constructor rejects its settings (a ConfigError at build, exit 2); ``lost`` a hook that fails
+#: at the first step as a lost service would (a ServiceError, exit 3)
+FAILING_RUN = """
+import sys
+from dataclasses import dataclass
+
+from oslkit import hookimpl
+from oslkit.app import run_hydra
+from oslkit.errors import ServiceError
+from oslkit.interfaces import Policy
+from oslkit.plugins import make_plugin_manager
+
+
+@dataclass
+class RefusedConfig:
+    pass
+
+
+class RefusedPolicy(Policy):
+    Config = RefusedConfig
+
+    def __init__(self, config, context):
+        raise ValueError("this policy refuses to be built")
+
+    def decide(self, obs, encoded, retrieved):
+        raise AssertionError("never built")
+
+
+class Refused:
+    @hookimpl
+    def register_policies(self, register):
+        register("refused", RefusedPolicy)
+
+
+class Lost:
+    @hookimpl
+    def on_step_start(self, step, state, agent_ids):
+        raise ServiceError("the test's service stopped answering")
+
+
+pm = make_plugin_manager()
+pm.register({"refused": Refused, "lost": Lost}[sys.argv[1]]())
+sys.exit(run_hydra(sys.argv[2:], pm))
+"""
+
+
+def _last_line(err: str) -> str:
+    lines = err.rstrip("\n").splitlines()
+    return lines[-1] if lines else ""
+
+
+def _failing_run(tmp_path: Path, env: dict[str, str], plugin: str,
+                 *args: str) -> tuple[int, str, str]:
+    """:data:`FAILING_RUN` with ``plugin`` and ``args`` (one short trial); (status, stdout,
+    stderr)."""
+    proc = subprocess.run([sys.executable, "-c", FAILING_RUN, plugin, *args, "episode.trials=1",
+                           "output.progress=false"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, encoding="utf-8", timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@pytest.mark.parametrize("plugin, args, status, message", [
+    ("refused", ["policy=refused"], 2,
+     "policy (policy 'refused'): this policy refuses to be built"),
+    ("lost", [], 3, "the test's service stopped answering"),
+])
+def test_an_error_raised_while_the_job_runs_is_printed_alike(tmp_path, cli_environ, plugin, args,
+                                                            status, message):
+    run = tmp_path / "run"
+    code, out, err = _failing_run(tmp_path, cli_environ, plugin, *args, f"hydra.run.dir={run}")
+    assert code == status, f"exit {code}\nstdout:\n{out}\nstderr:\n{err}"
+    assert "Traceback" not in out + err
+    assert _last_line(err) == f"oslkit: error: {message}", err
+    assert "[ERROR]" not in out + err  # once, not also as a timestamped log line
+    assert re.search(rf"\[oslkit\]\[ERROR\] - {re.escape(message)}$",
+                     (run / "oslkit.log").read_text(encoding="utf-8"), re.M)
+
+
+def test_a_failed_sweep_job_says_where_its_outputs_are(tmp_path, cli_environ):
+    sweep = tmp_path / "sweep"
+    code, out, err = _failing_run(tmp_path, cli_environ, "lost", "--multirun", "seed=1,2",
+                                  f"hydra.sweep.dir={sweep}")
+    assert code == 3 and "Traceback" not in out + err, err
+    assert _last_line(err) == (f"oslkit: error: the test's service stopped answering "
+                               f"(outputs in {sweep / '0'})"), err
+
+
+def test_a_job_failed_in_a_launchers_worker_reaches_the_launcher_as_its_last_line():
+    """A launcher's worker sends its JobFailed back pickled: the launching process gets a
+    SystemExit that Hydra lets through (no hint about HYDRA_FULL_ERROR after the line), with
+    the error's exit status."""
+    from oslkit.app import JobExit, JobFailed
+
+    line = "oslkit: error: the LLM server stopped answering (outputs in multirun/x/0)"
+    back = pickle.loads(pickle.dumps(JobFailed(line, 3)))
+    assert isinstance(back, JobExit) and isinstance(back, SystemExit)
+    assert (back.line, back.code) == (line, 3)
+    again = pickle.loads(pickle.dumps(back))
+    assert (again.line, again.code) == (line, 3)
+
+
+@pytest.mark.slow  # a real sweep through joblib's worker processes: about 20 s
+def test_a_failed_job_in_a_joblib_sweep_ends_with_its_line(tmp_path, cli_environ):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    sweep = tmp_path / "sweep"
+    code, out, err = _failing_run(tmp_path, cli_environ, "refused", "--multirun",
+                                  "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                                  "policy=refused", "seed=1,2", f"hydra.sweep.dir={sweep}")
+    assert code == 2 and "Traceback" not in out + err, err
+    assert re.fullmatch(r"oslkit: error: policy \(policy 'refused'\): this policy refuses to be "
+                        rf"built \(outputs in {re.escape(str(sweep))}/[01]\)", _last_line(err)), err
+    assert "HYDRA_FULL_ERROR" not in err

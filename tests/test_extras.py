@@ -95,7 +95,8 @@ def test_a_missing_torch_is_one_sentence_naming_the_extra(tmp_path, cli_environ,
     proc = oslkit_cli([*args, "episode.trials=1", f"cache_dir={cache_dir}"], env, tmp_path)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2, out
-    assert f"{needed}, which is not installed: pip install 'oslkit[dqn]'" in out
+    # torch pinned in the same command: a plain torch requirement pulls a CUDA build
+    assert f"{needed}, which is not installed: pip install torch==2.13.0 'oslkit[dqn]'" in out
     assert "Traceback" not in out
 
 

@@ -25,7 +25,7 @@ from typing import Any, List, Optional
 import numpy as np
 
 from oslkit.errors import ConfigError
-from oslkit.extras import require
+from oslkit.extras import Dependency, require
 from oslkit.interfaces import BuildContext, Policy
 from oslkit.types import COMPASS, Decision, Encoded, Observation, Retrieved
 
@@ -107,6 +107,7 @@ class DQNPolicy(Policy):
 
     Config = DQNPolicyConfig
     action_set = COMPASS
+    dependencies = (Dependency("torch", extra="dqn"),)
 
     def __init__(self, config: DQNPolicyConfig, context: BuildContext) -> None:
         super().__init__(config, context)

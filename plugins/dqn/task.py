@@ -25,7 +25,7 @@ import numpy as np
 from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
-from oslkit.extras import require
+from oslkit.extras import Dependency, require
 from oslkit.recording import atomic_write_text
 from oslkit.tasks import Task
 
@@ -85,6 +85,7 @@ def write_curve(rows: list[dict[str, float]], folder: Path, title: str) -> None:
 
 class TrainDQNTask(Task):
     Config = TrainConfig
+    dependencies = (Dependency("torch", extra="dqn"),)
 
     def __init__(self, config: TrainConfig) -> None:
         require("torch", by="task=train_dqn", extra="dqn")

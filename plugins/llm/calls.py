@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Optional, Sequence
 
-from oslkit.extras import require
+from oslkit.extras import Dependency, require
 from oslkit.interfaces import LLMBackend
 from oslkit.types import ChatRequest, Completion
 
@@ -189,6 +189,7 @@ class LiteLLMCaller(LLMBackend):
     request in flight goes to)."""
 
     Config = CallConfig
+    dependencies = (Dependency("litellm", extra="llm"),)
 
     def __init__(self, config: CallConfig, context) -> None:
         super().__init__(config, context)

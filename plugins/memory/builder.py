@@ -48,7 +48,7 @@ from oslkit.types import ChatRequest, Experience
 
 from .embedders import make_embedder
 from .errors import MemoryStoreError
-from .store import MEMORY, MemoryStore, StoreConfig, StoreMode, open_store
+from .store import MEMORY, MEMORY_DEPENDENCIES, MemoryStore, StoreConfig, StoreMode, open_store
 
 __all__ = ["BuildMemoryConfig", "BuildMemoryTask", "IfExists", "StepCollector", "Teacher"]
 
@@ -274,6 +274,7 @@ class BuildMemoryTask(Task):
     """Runs the configured episodes and stores the labelled scenarios as experiences."""
 
     Config = BuildMemoryConfig
+    dependencies = MEMORY_DEPENDENCIES
 
     def run(self, session: Any) -> int:
         config: BuildMemoryConfig = self.config
