@@ -144,9 +144,17 @@ def report_command(argv: list[str]) -> int:
     return main(argv)
 
 
+def reproduce_command(argv: list[str]) -> int:
+    """Run the paper's Tables 2-6 as one multirun, then its report (oslkit.reproduce)."""
+    from .reproduce import main
+
+    return main(argv)
+
+
 BUILTIN: dict[str, tuple[Callable[[list[str]], int], str]] = {
     "plugins": (plugins_command, "list installed plugins and what they register"),
     "report": (report_command, "write report.md and report.html of a run or sweep folder"),
+    "reproduce": (reproduce_command, "run the paper's Tables 2-6 (or some rows) and report them"),
 }
 
 

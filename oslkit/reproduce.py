@@ -1,20 +1,25 @@
-"""``python -m oslkit reproduce``: every row of the paper's Tables 2–6 as one Hydra multirun, and
-the report of the sweep at its end.
+"""Reproduce a paper's tables: its rows (Hydra's ``row`` group: ``+row=<id>``) as Hydra
+multiruns into one folder, and the report of that folder at the end, beside the paper's
+numbers, with its claims checked (:mod:`oslkit.report`).
 
-A row is a config of the ``row`` group (``conf/row/<id>.yaml``): an experiment, the overrides
-that make it that row (``policy.episodes=3000``, ``retriever.k=0``), the paper's 10 trials,
-and ``row.table`` / ``row.label`` for the report. The command is a thin layer over
+The machinery is general; a paper brings its data (:mod:`oslkit.report.paper`: a folder or
+package with ``reproduction.yaml``, the data file and the row configs) and calls :func:`main`
+with it (``paper=…``; a plugin's command would). The default is the seed paper
+(:mod:`oslkit.seed_paper`, its rows in ``conf/row``): ``python -m oslkit reproduce`` runs
 
-    python -m oslkit --multirun +row=t2_original_0shot,t2_original_3shot,… hydra.sweep.dir=reproduce/<time> \\
-        hydra.sweep.subdir='${row.id}_s${seed}'
+    python -m oslkit --multirun +row=t2_original_0shot,t2_original_3shot,… \\
+        hydra.sweep.dir=reproduce/<time> hydra.sweep.subdir='${row.id}_s${seed}'
 
 so any override a run takes (``llm_backend=litellm llm_backend.model=…``, ``seed=0,1,2`` as a
 sweep, ``hydra/launcher=joblib``) goes through as it is, those of the LLM's own groups
 (``llm_backend``, ``retriever``, ``encoder``) to the LLM rows only: the LLM rows and the others
-run as two multiruns into the same folder. Each job writes into ``<sweep>/<row id>_s<seed>/``. ``--resume DIR`` runs the same sweep again into ``DIR``: a job
-whose folder holds its finished run exits at once (``output.skip_complete``), a stopped one
-runs again after its folder (what it finished) is moved to ``<sweep>/.stopped/<job>.<n>``,
-and LLM replies already paid for come back from the response cache.
+run as separate multiruns into the same folder (and rows of different trial counts too).
+Rows that share a job (``row.same_job_as``: the paper printed one run in two tables) run once.
+Each job writes into ``<sweep>/<row id>_s<seed>/``. ``--resume DIR`` runs the same sweep again
+into ``DIR``: a job whose folder holds its finished run exits at once
+(``output.skip_complete``), a stopped one runs again after its folder (what it finished) is
+moved to ``<sweep>/.stopped/<job>.<n>``, and LLM replies already paid for come back from the
+response cache.
 """
 
 from __future__ import annotations
@@ -26,13 +31,16 @@ import logging
 import shlex
 import shutil
 import sys
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from omegaconf import OmegaConf
 
-__all__ = ["Row", "main", "rows"]
+from .report.collect import ReportError
+from .report.paper import Paper, RowConfig, load_paper
+from .seed_paper import PAPER as SEED_PAPER
+
+__all__ = ["complete", "llm_only", "main", "rows", "select", "sweeps"]
 
 log = logging.getLogger("oslkit.reproduce")
 
@@ -40,65 +48,19 @@ log = logging.getLogger("oslkit.reproduce")
 SUBDIR = "${row.id}_s${seed}"
 
 
-@dataclass(frozen=True)
-class Row:
-    """One row of the paper's tables, as ``conf/row/<id>.yaml`` defines it."""
-
-    id: str
-    table: int
-    label: str
-    experiment: str
-    #: ``llm``, ``dqn`` or ``moth``: the LLM rows alone take the LLM's overrides
-    kind: str
-    #: what the row sets beyond its experiment (``policy.episodes=1000``), as overrides; the
-    #: trial count, which ``--trials`` sets for every row, left out
-    settings: tuple[str, ...] = ()
-
-    def describe(self) -> str:
-        """The row's experiment and what sets it apart, as on the command line."""
-        return " ".join([f"+experiment={self.experiment}", *self.settings])
-
-
-def _row_folder() -> Path:
-    from . import conf  # the packaged config folder (oslkit.conf is conf/)
-
-    return Path(conf.__file__).parent / "row"
-
-
-def rows() -> list[Row]:
-    """Every row config, in table order."""
-    out = []
-    for path in sorted(_row_folder().glob("*.yaml")):
-        node = OmegaConf.load(path)
-        defaults = OmegaConf.to_container(node).get("defaults", [])
-        experiment = next((d["/experiment"] for d in defaults
-                           if isinstance(d, dict) and "/experiment" in d), "")
-        out.append(Row(str(node.row.id), int(node.row.table), str(node.row.label),
-                       str(experiment), str(node.row.kind), _own_settings(node)))
-    return sorted(out, key=lambda r: (r.table, r.id))
-
-
-def _own_settings(node: Any) -> tuple[str, ...]:
-    """A row file's settings beyond its defaults list, its ``row`` block and the trial count,
-    as dotted ``key=value`` overrides."""
-    own = OmegaConf.to_container(node, resolve=False)
-    for key in ("defaults", "row"):
-        own.pop(key, None)
-    (own.get("episode") or {}).pop("trials", None)
-
-    def flat(prefix: str, value: Any) -> list[str]:
-        if isinstance(value, dict):
-            return [item for k, v in value.items() for item in flat(f"{prefix}{k}.", v)]
-        return [f"{prefix[:-1]}={value}"]
-
-    return tuple(flat("", own))
+def rows(paper: Paper | str | None = None) -> list[RowConfig]:
+    """Every row config of a paper (default: the seed paper), in the paper's order (per table
+    its published rows as printed, then ours)."""
+    paper = paper if isinstance(paper, Paper) else load_paper(paper or SEED_PAPER)
+    return [paper.rows[i] for i in paper.ordered()]
 
 
 class UsageError(Exception):
     """A wrong option of the command (exit status 2, one line)."""
 
 
-def select(all_rows: Sequence[Row], tables: str | None, ids: str | None) -> list[Row]:
+def select(all_rows: Sequence[RowConfig], tables: str | None, ids: str | None
+           ) -> list[RowConfig]:
     """The rows of ``tables`` ("2,4") and/or with ``ids`` ("t4_moth,t5_moth"); all if neither."""
     chosen = list(all_rows)
     if tables:
@@ -125,6 +87,13 @@ def select(all_rows: Sequence[Row], tables: str | None, ids: str | None) -> list
     return chosen
 
 
+def jobs_to_run(paper: Paper, chosen: Sequence[RowConfig]) -> list[RowConfig]:
+    """The rows that run a job for ``chosen``: each one's job-owning row (``row.same_job_as``
+    followed), once, in the paper's order."""
+    roots = {paper.root(r.id) for r in chosen}
+    return [paper.rows[i] for i in paper.ordered() if i in roots]
+
+
 def complete(job: Path) -> bool:
     """Whether a job folder holds a finished row: a summary of as many trials as it asked."""
     summary, config = job / "summary.csv", job / "config.yaml"
@@ -139,22 +108,29 @@ def complete(job: Path) -> bool:
         return False
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(paper: Paper) -> argparse.ArgumentParser:
+    tables = ",".join(str(t.number) for t in paper.tables)
     p = argparse.ArgumentParser(
         prog="python -m oslkit reproduce",
-        description="Run the rows of the paper's Tables 2-6 as one multirun and write "
-                    "report.md / report.html into the sweep folder. Other arguments are "
-                    "Hydra overrides for every row (llm_backend=litellm "
-                    "llm_backend.model=..., seed=0,1,2, hydra/launcher=joblib, ...).")
-    p.add_argument("--tables", help="only these tables, e.g. 2,4 (default: 2,3,4,5,6)")
+        description=f"{paper.title}: run the paper's rows as Hydra multiruns into one folder "
+                    "and write report.md / report.html there (the paper's claims checked, our "
+                    "rows beside its numbers). Other arguments are Hydra overrides for every "
+                    "row (llm_backend=litellm llm_backend.model=..., seed=0,1,2, "
+                    "hydra/launcher=joblib, ...).")
+    p.add_argument("--tables", help=f"only these tables, e.g. 2,4 (default: {tables})")
     p.add_argument("--rows", help="only these rows, e.g. t4_moth,t5_moth (see --list)")
-    p.add_argument("--trials", type=int, help="trials per row (default: the paper's 10)")
+    p.add_argument("--trials", type=int,
+                   help="trials per row, every row (default: each row's own: the paper's)")
+    p.add_argument("--per-start", type=int, metavar="K",
+                   help="trials from each fixed start, in the rows that start from fixed "
+                        "positions (Table 6: K x 5 trials; default 1, the paper's five runs); "
+                        "wins over --trials there")
     p.add_argument("--out", help="the sweep folder (default: reproduce/<date>_<time>)")
     p.add_argument("--resume", metavar="DIR",
                    help="run again into DIR the rows it has not finished")
     p.add_argument("--list", action="store_true", help="list the rows and exit")
     p.add_argument("--dry-run", action="store_true",
-                   help="print the multirun command and exit")
+                   help="print the multirun commands and exit")
     return p
 
 
@@ -170,17 +146,24 @@ def llm_only(override: str) -> bool:
     return key.split(".", 1)[0].split("@", 1)[0] in LLM_KEYS
 
 
-def sweeps(chosen: Sequence[Row], sweep_dir: Path, trials: int | None,
-           overrides: Sequence[str]) -> list[list[str]]:
-    """The multiruns (Hydra arguments) that run ``chosen`` into ``sweep_dir``: one for the LLM
-    rows with every override, one for the others without the LLM's."""
-    llm = [r for r in chosen if r.kind == "llm"]
-    rest = [r for r in chosen if r.kind != "llm"]
+def trials_of(row: RowConfig, trials: int | None, per_start: int | None) -> int | None:
+    """The trial count a row runs with (None: the row file's own)."""
+    if per_start is not None and row.starts:
+        return per_start * row.starts
+    return trials
+
+
+def sweeps(chosen: Sequence[RowConfig], sweep_dir: Path, trials: int | None,
+           overrides: Sequence[str], per_start: int | None = None) -> list[list[str]]:
+    """The multiruns (Hydra arguments) that run ``chosen`` into ``sweep_dir``: the LLM rows
+    with every override, the others without the LLM's; one multirun per trial count."""
+    groups: dict[tuple[bool, int | None], list[RowConfig]] = {}
+    for r in chosen:
+        groups.setdefault((r.kind == "llm", trials_of(r, trials, per_start)), []).append(r)
     out = []
-    if llm:
-        out.append(_hydra_args(llm, sweep_dir, trials, _with_llm_groups(overrides)))
-    if rest:
-        out.append(_hydra_args(rest, sweep_dir, trials, [o for o in overrides if not llm_only(o)]))
+    for (llm, n), members in sorted(groups.items(), key=lambda g: not g[0][0]):
+        given = _with_llm_groups(overrides) if llm else [o for o in overrides if not llm_only(o)]
+        out.append(_hydra_args(members, sweep_dir, n, given))
     return out
 
 
@@ -200,7 +183,7 @@ def _with_llm_groups(overrides: Sequence[str]) -> list[str]:
     return extra + list(overrides)
 
 
-def _hydra_args(chosen: Sequence[Row], sweep_dir: Path, trials: int | None,
+def _hydra_args(chosen: Sequence[RowConfig], sweep_dir: Path, trials: int | None,
                 overrides: Sequence[str]) -> list[str]:
     args = ["--multirun", f"+row={','.join(r.id for r in chosen)}",
             f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={SUBDIR}"]
@@ -213,22 +196,26 @@ def _hydra_args(chosen: Sequence[Row], sweep_dir: Path, trials: int | None,
 INVOCATION = "reproduce.yaml"
 
 
-def _remember(sweep_dir: Path, chosen: Sequence[Row], trials: int | None,
-              overrides: Sequence[str]) -> None:
+def _remember(sweep_dir: Path, paper: Paper, chosen: Sequence[RowConfig], trials: int | None,
+              per_start: int | None, overrides: Sequence[str]) -> None:
     from .recording import atomic_write_text
 
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    node = OmegaConf.create({"rows": [r.id for r in chosen], "trials": trials,
+    node = OmegaConf.create({"paper": paper.spec, "rows": [r.id for r in chosen],
+                             "trials": trials, "per_start": per_start,
                              "overrides": list(overrides)})
     atomic_write_text(sweep_dir / INVOCATION, OmegaConf.to_yaml(node))
 
 
-def _recall(sweep_dir: Path) -> tuple[list[Row], int | None, list[str]]:
+def _recall(sweep_dir: Path, paper: Paper
+            ) -> tuple[list[RowConfig], int | None, int | None, list[str]]:
     node = OmegaConf.load(sweep_dir / INVOCATION)
-    by_id = {r.id: r for r in rows()}
-    chosen = [by_id[i] for i in node.rows]
-    trials = None if node.trials is None else int(node.trials)
-    return chosen, trials, [str(o) for o in node.overrides]
+    if node.get("paper") not in (None, paper.spec):
+        raise ValueError(f"it reproduces {node.paper}, not {paper.spec}")
+    chosen = [paper.rows[i] for i in node.rows]
+    trials = None if node.get("trials") is None else int(node.trials)
+    per_start = None if node.get("per_start") is None else int(node.per_start)
+    return chosen, trials, per_start, [str(o) for o in node.overrides]
 
 
 #: where ``--resume`` keeps the folders of stopped jobs (hidden: the report skips them)
@@ -251,19 +238,39 @@ def _set_aside_stopped(sweep_dir: Path) -> None:
             log.info("kept what the stopped job %s finished in %s", job.name, target)
 
 
-def main(argv: Sequence[str]) -> int:
-    """The ``reproduce`` command; returns the exit status."""
-    args, overrides = _parser().parse_known_args(list(argv))
+def _list(paper: Paper) -> None:
+    for r in rows(paper):
+        extra = ""
+        if r.ours:
+            extra += "  [ours]"
+        if r.same_job_as:
+            extra += f"  [one job with {paper.root(r.id)}]"
+        print(f"{r.id:<26} Table {r.table}  {r.label:<32} {r.describe()}{extra}")
+
+
+def main(argv: Sequence[str], paper: str | Paper | None = None) -> int:
+    """A paper's ``reproduce`` command; returns the exit status. ``paper``: its spec
+    (``pkg://package`` or a folder) or the loaded :class:`~oslkit.report.paper.Paper`;
+    default: the seed paper."""
+    try:
+        paper = paper if isinstance(paper, Paper) else load_paper(paper or SEED_PAPER)
+    except ReportError as exc:
+        print(f"oslkit reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    args, overrides = _parser(paper).parse_known_args(list(argv))
     bad = [o for o in overrides if o.startswith("-") and o not in ("-m", "--multirun")]
     try:
         if bad:
             raise UsageError(f"unknown option {bad[0]}; see python -m oslkit reproduce --help")
         if args.trials is not None and args.trials < 1:
             raise UsageError(f"--trials must be at least 1; got {args.trials}")
-        if args.resume and (args.out or args.tables or args.rows or args.trials or overrides):
+        if args.per_start is not None and args.per_start < 1:
+            raise UsageError(f"--per-start must be at least 1; got {args.per_start}")
+        if args.resume and (args.out or args.tables or args.rows or args.trials
+                            or args.per_start or overrides):
             raise UsageError("--resume DIR runs the sweep in DIR again as it was started: give "
                              "it alone")
-        chosen = select(rows(), args.tables, args.rows)
+        chosen = select(rows(paper), args.tables, args.rows)
         if args.resume:
             sweep_dir = Path(args.resume)
             if not sweep_dir.is_dir():
@@ -273,19 +280,19 @@ def main(argv: Sequence[str]) -> int:
         return 2
     overrides = [o for o in overrides if o not in ("-m", "--multirun")]
     if args.list:
-        for r in rows():
-            print(f"{r.id:<26} Table {r.table}  {r.label:<24} {r.describe()}")
+        _list(paper)
         return 0
+    trials, per_start = args.trials, args.per_start
     if not args.resume:
         stamp = _dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
         sweep_dir = Path(args.out) if args.out else Path("reproduce") / stamp
         if not args.dry_run:
-            _remember(sweep_dir, chosen, args.trials, overrides)
+            _remember(sweep_dir, paper, chosen, trials, per_start, overrides)
     else:
         # the same sweep again: every job runs; one whose folder holds its finished run exits
         # at once, a stopped one's folder is moved aside first
         try:
-            chosen, args.trials, overrides = _recall(sweep_dir)
+            chosen, trials, per_start, overrides = _recall(sweep_dir, paper)
         except (OSError, KeyError, ValueError, TypeError) as exc:
             print(f"oslkit reproduce: error: --resume {sweep_dir}: no readable "
                   f"{INVOCATION} ({exc}); was it written by `reproduce`?", file=sys.stderr)
@@ -293,7 +300,11 @@ def main(argv: Sequence[str]) -> int:
         if not args.dry_run:
             _set_aside_stopped(sweep_dir)
         overrides = overrides + ["output.skip_complete=true"]
-    runs = sweeps(chosen, sweep_dir, args.trials, overrides)
+    shared = [r for r in chosen if r.same_job_as]
+    for r in shared:
+        log.info("row %s shares the job of %s (%s)", r.id, paper.root(r.id),
+                 paper.repeat_note(r.id))
+    runs = sweeps(jobs_to_run(paper, chosen), sweep_dir, trials, overrides, per_start)
     if args.dry_run:
         for hydra_args in runs:
             print("python -m oslkit " + " ".join(shlex.quote(a) for a in hydra_args))
@@ -307,20 +318,18 @@ def main(argv: Sequence[str]) -> int:
         status = run_hydra(hydra_args) or status
         if status in (130, 143):  # Ctrl-C / SIGTERM: stop, report what finished
             break
-    return _report(sweep_dir, status)
+    return _report(sweep_dir, paper, status)
 
 
-def _report(sweep_dir: Path, status: int) -> int:
+def _report(sweep_dir: Path, paper: Paper, status: int) -> int:
     """Write the sweep's report, also after a failed or interrupted sweep (what finished is
     reported); the sweep's own status wins."""
     if not sweep_dir.is_dir():
         return status
+    from .report import build_report
+
     try:
-        from .report import build_report
-    except ImportError:  # pragma: no cover - the report package ships with oslkit
-        return status
-    try:
-        paths = build_report(sweep_dir, title="Reproduction of the paper's Tables 2-6")
+        paths = build_report(sweep_dir, paper=paper.spec, title=paper.title)
         log.info("report: %s and %s", paths.md, paths.html)
         print(f"report: {paths.html}", file=sys.stderr)
     except Exception as exc:  # the sweep's results are on disk either way

@@ -293,8 +293,8 @@ def test_plugins_command_shows_the_config_folder(installed: Path, cache_dir: Pat
         assert provided in main, f"{provided!r} missing from {main!r}"
     section = proc.stdout.split("Config folders", 1)[-1].splitlines()
     folders = [ln.split() for ln in section if ln.strip()[:1].isdigit()]
-    # oslkit's own folder first, then the plugins' by plugin name (first-party plugins with a
-    # config folder of their own, such as llm_osl_paper's rows, sort among them)
+    # oslkit's own folder first, then the plugins' by plugin name (other installed plugins with
+    # a config folder of their own sort among them)
     assert folders[0][1] == "pkg://oslkit.conf", (
         f"oslkit's own folder should come first:\n{proc.stdout}")
     plugins = [f[3] for f in folders[1:]]  # "2. pkg://… plugin <name> <location>"

@@ -1,14 +1,21 @@
 # @package _global_
-# Paper Table 2 (memory: 0/3/5 retrieved experiences, original and flipped map), row "3-shot,
-# flipped": +experiment=flipped_3shot, the paper's 10 trials.
+# The seed paper's Table 2 (memory: 0/3/5 retrieved experiences, original map), row "3-shot, flipped map":
+# +experiment=flipped_3shot at the paper's pace (+row/pace=paper),
+# the paper's 10 trials.
+# A row of ours, not the paper's: the paper's Table 2 has the original map only.
+# `reproduce` runs it as one job with t5_llm (the same config: tests/test_reproduce.py).
 defaults:
   - /experiment: flipped_3shot
+  - /row/pace/paper
   - _self_
 
 row:
+  paper: "pkg://oslkit.seed_paper"
   id: t2_flipped_3shot
   table: 2
   kind: llm
-  label: 3-shot, flipped
+  label: 3-shot, flipped map
+  ours: the paper's Table 2 has the original map only
+  same_job_as: t5_llm
 episode:
   trials: 10

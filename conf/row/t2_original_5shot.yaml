@@ -1,14 +1,17 @@
 # @package _global_
-# Paper Table 2 (memory: 0/3/5 retrieved experiences, original and flipped map), row "5-shot,
-# original": +experiment=original_5shot, the paper's 10 trials.
+# The seed paper's Table 2 (memory: 0/3/5 retrieved experiences, original map), row "5-shot":
+# +experiment=original_5shot at the paper's pace (+row/pace=paper),
+# the paper's 10 trials.
 defaults:
   - /experiment: original_5shot
+  - /row/pace/paper
   - _self_
 
 row:
+  paper: "pkg://oslkit.seed_paper"
   id: t2_original_5shot
   table: 2
   kind: llm
-  label: 5-shot, original
+  label: 5-shot
 episode:
   trials: 10

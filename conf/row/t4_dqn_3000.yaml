@@ -1,16 +1,22 @@
 # @package _global_
-# Paper Table 4 (LLM, DQN and moth on the original map), row "DQN 3000": +experiment=dqn_original
-# policy.episodes=3000, the paper's 10 trials.
+# The seed paper's Table 4 (LLM, moth and DQN on the original map), row "DQN, 3000 training episodes":
+# +experiment=dqn_original policy.episodes=3000 at the paper's pace (+row/pace=paper),
+# the paper's 10 trials.
 defaults:
   - /experiment: dqn_original
+  - /row/pace/paper
   - _self_
 
 row:
+  paper: "pkg://oslkit.seed_paper"
   id: t4_dqn_3000
   table: 4
   kind: dqn
-  label: DQN 3000
+  label: DQN, 3000 training episodes
 episode:
   trials: 10
 policy:
   episodes: 3000
+  # trained at the same pace (its snapshot is kept apart from the ordinary one)
+  train_overrides:
+    - +row/pace=paper

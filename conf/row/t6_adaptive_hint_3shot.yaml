@@ -1,16 +1,19 @@
 # @package _global_
-# Paper Table 6 (the arena twin: configuration x memory, DQN, moth), row "Adaptive-Hint, 3-shot":
-# +experiment=arena_adaptive_hint retriever.k=3, the paper's 10 trials.
+# The seed paper's Table 6 (the real-world arena; here its simulated twin), row "Adaptive-Hint, 3-shot":
+# +experiment=arena_adaptive_hint retriever.k=3,
+# the paper's five runs: one from each of the five fixed starts.
 defaults:
   - /experiment: arena_adaptive_hint
   - _self_
 
 row:
+  paper: "pkg://oslkit.seed_paper"
   id: t6_adaptive_hint_3shot
   table: 6
   kind: llm
   label: Adaptive-Hint, 3-shot
+  starts: 5
 episode:
-  trials: 10
+  trials: 5
 retriever:
   k: 3

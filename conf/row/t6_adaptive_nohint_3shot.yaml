@@ -1,16 +1,19 @@
 # @package _global_
-# Paper Table 6 (the arena twin: configuration x memory, DQN, moth), row "Adaptive-No Hint,
-# 3-shot": +experiment=arena_adaptive_nohint retriever.k=3, the paper's 10 trials.
+# The seed paper's Table 6 (the real-world arena; here its simulated twin), row "Adaptive-No Hint, 3-shot":
+# +experiment=arena_adaptive_nohint retriever.k=3,
+# the paper's five runs: one from each of the five fixed starts.
 defaults:
   - /experiment: arena_adaptive_nohint
   - _self_
 
 row:
+  paper: "pkg://oslkit.seed_paper"
   id: t6_adaptive_nohint_3shot
   table: 6
   kind: llm
   label: Adaptive-No Hint, 3-shot
+  starts: 5
 episode:
-  trials: 10
+  trials: 5
 retriever:
   k: 3

@@ -83,7 +83,7 @@ class Bar:
 
 def success_chart(bars: Sequence[Bar]) -> bytes | None:
     """Horizontal bars of success rate with 95 % Wilson whiskers, grouped (one group per
-    table); the paper's SR as a black diamond where transcribed."""
+    table); the paper's SR as a black diamond where the row is the paper's."""
     bars = [b for b in bars if not math.isnan(b.sr)]
     if not bars:
         return None
@@ -442,10 +442,10 @@ def build_figures(model: ReportModel, *, maps: bool = True,
             for row in (r for r in section.rows if r.has_results):
                 s = row.summary
                 if row.pooled is not None:
-                    label = f"{row.paper.label} [{row.pooled.label}]"
+                    label = f"{row.label} [{row.pooled.label}]"
                     incomplete = bool(row.pooled.incomplete)
                 else:
-                    label = (f"{row.paper.label} [{row.job.name}]" if row.paper
+                    label = (f"{row.label} [{row.job.name}]" if row.config is not None
                              else job_label(row.job))
                     incomplete = row.job.status == "incomplete"
                 bars.append(Bar(section.title.split(":")[0], label, s.success_rate,
@@ -455,8 +455,8 @@ def build_figures(model: ReportModel, *, maps: bool = True,
         if chart is not None:
             pngs["success"] = chart
         for section, rows in zip(model.sections, drawn):
-            panels = [panel_for(row.job, f"{row.paper.label if row.paper else row.job.experiment}"
-                                         f" [job {row.job.name}]", worlds, trials_per_panel)
+            panels = [panel_for(row.job, f"{row.label} [job {row.job.name}]", worlds,
+                                trials_per_panel)
                       for row in rows]
             png = trajectory_figure([p for p in panels if p is not None])
             if png is not None:

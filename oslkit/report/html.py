@@ -12,7 +12,9 @@ import html
 from typing import Any, Mapping
 
 from .browser import BROWSER_HTML, BROWSER_JS, decision_data, embed_json
-from .markdown import TRAJECTORY_CAPTION
+from .claims import MARK
+from .markdown import (CLAIMS_INTRO, TRAJECTORY_CAPTION, UNITS_INTRO, group_heading, grouped,
+                       limit_notes)
 from . import provenance as prov
 from .model import DASH, ReportModel, Row, Section, decisions_text, job_label, number_attrs
 
@@ -33,6 +35,14 @@ th { background: #f3f3f3; }
 td.num { white-space: nowrap; font-variant-numeric: tabular-nums; }
 td.paper { background: #f7f7fb; }
 tr.outside td.mark { color: #b00020; font-weight: 700; }
+tr.group-ours td.label::after { content: " (ours)"; color: #7a5c00; font-size: 0.85em; }
+h3.group { font-size: 1em; margin: 1.2em 0 0.2em; color: #7a5c00; }
+table.claims td.verdict { white-space: nowrap; font-weight: 700; }
+tr.verdict-supported td.verdict { color: #1b7a1b; }
+tr.verdict-contradicted td.verdict { color: #b00020; }
+tr.verdict-inconclusive td.verdict { color: #8a6d00; }
+tr.verdict-not-testable-here td.verdict { color: #666; }
+table.claims ul { margin: 0; padding-left: 1.1em; }
 tr.nojob td { color: #888; }
 tr.pooled td { font-weight: 600; background: #f3f7fb; }
 td.made { font-size: 0.85em; color: #555; }
@@ -72,20 +82,21 @@ def _row_html(section: Section, row: Row) -> str:
     ours, theirs = row.ours(), row.theirs()
     job, paper = row.job, row.paper
     cls = (["outside"] if row.outside else []) + ([] if row.has_results else ["nojob"])
-    attrs = ""
+    cls.append(f"group-{row.group}")
+    attrs = f' data-group="{_e(row.group)}"'
     if job is not None:
         attrs += f' data-job="{_e(job.name)}" data-status="{_e(job.status)}"'
     if row.pooled is not None:
         cls.append("pooled")
         attrs += f' data-pooled="{_e(" ".join(j.name for j in row.pooled.jobs))}"'
-    if paper is not None:
-        attrs += f' data-table="{paper.table}" data-row="{_e(paper.label)}"'
+    if row.config is not None:
+        attrs += (f' data-table="{row.config.table}" data-row="{_e(row.label)}"'
+                  f' data-row-id="{_e(row.config.id)}"')
     num = number_attrs(row.summary) if row.summary is not None and row.has_results else {}
 
     def pick(*keys: str, names: tuple[str, ...] = ()) -> dict[str, Any]:
         return {n: num[k] for n, k in zip(names or keys, keys)} if num else {}
 
-    label = row.label if paper else (job.experiment if job else "")
     job_cell = DASH
     if row.pooled is not None:
         job_cell = _e(f"{row.pooled.label} ({', '.join(j.name for j in row.pooled.jobs)})")
@@ -93,21 +104,33 @@ def _row_html(section: Section, row: Row) -> str:
         job_cell = f'<span title="{_e(" ".join(job.overrides))}">{_e(job_label(job))}</span>'
         if job.has_decisions:
             job_cell += f' <a href="#decisions" data-browse="{_e(job.name)}">decisions</a>'
-    cells = [_td("label", label), f'<td class="job">{job_cell}</td>',
+    cells = [_td("label", row.label), f'<td class="job">{job_cell}</td>',
              _td("num sr", ours["sr"], pick("successes", "trials", "sr", "ci-low", "ci-high"))]
-    paper_cols = section.key != "other"
+    paper_cols = _paper_columns(row.group)
     if paper_cols:
-        sr = {"value": paper.sr} if paper is not None and paper.sr is not None else {}
+        sr = {}
+        if paper is not None:
+            sr = {"value": paper.sr}
+            if paper.trials:
+                sr.update(successes=paper.successes, trials=paper.trials)
         cells += [_td("num paper paper-sr", theirs["sr"], sr), _td("mark", row.mark())]
     cells.append(_td("num td", ours["td"], pick("td", "td-sd", names=("mean", "sd"))))
     if paper_cols:
-        cells.append(_td("num paper paper-td", theirs["td"]))
+        cells.append(_td("num paper paper-td", theirs["td"],
+                         {"value": paper.td_m} if paper is not None else {}))
     cells.append(_td("num st", ours["st"], pick("st", "st-sd", names=("mean", "sd"))))
     if paper_cols:
-        cells.append(_td("num paper paper-st", theirs["st"]))
+        cells.append(_td("num paper paper-st", theirs["st"],
+                         {"value": paper.st_s} if paper is not None else {}))
+    if row.group != "other":
+        cells.append(_td("ran", row.ran_with()))
     cells.append(_td("notes", row.notes()))
     cells.append(_td("made", row.made_with(section.differing), _made_attrs(row)))
     return f'<tr class="{" ".join(cls)}"{attrs}>' + "".join(cells) + "</tr>"
+
+
+def _paper_columns(group: str) -> bool:
+    return group in ("paper", "robot")
 
 
 def _made_attrs(row: Row) -> dict[str, Any]:
@@ -121,20 +144,29 @@ def _made_attrs(row: Row) -> dict[str, Any]:
             "dirty": str(bool(git.get("dirty"))).lower()}
 
 
-def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int) -> str:
-    paper_cols = section.key != "other"
+def _table_html(section: Section, group: str, rows: list[Row]) -> str:
+    paper_cols = _paper_columns(group)
     head = ["row", "job", "SR [95% CI]"]
     if paper_cols:
         head += ["paper SR", "paper SR in our CI"]
     head += ["TD (m)"] + (["paper TD (m)"] if paper_cols else []) + ["ST (s)"]
-    head += (["paper ST (s)"] if paper_cols else []) + ["notes", "made with"]
+    head += (["paper ST (s)"] if paper_cols else [])
+    head += (["ran with"] if group != "other" else []) + ["notes", "made with"]
+    return (f'<table class="results" data-section="{_e(section.key)}" data-group="{_e(group)}">'
+            "<thead><tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
+            + "".join(_row_html(section, r) for r in rows) + "</tbody></table>")
+
+
+def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int) -> str:
     parts = [f'<section id="{_e(section.key)}" class="results-section">',
              f"<h2>{_e(section.title)}</h2>"]
     if section.note:
         parts.append(f'<p class="muted">{_e(section.note)}</p>')
-    parts.append(f'<table class="results" data-section="{_e(section.key)}"><thead><tr>'
-                 + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr></thead><tbody>"
-                 + "".join(_row_html(section, r) for r in section.rows) + "</tbody></table>")
+    for group, rows in grouped(section):
+        heading = group_heading(section, group)
+        if heading:
+            parts.append(f'<h3 class="group" data-group="{_e(group)}">{_e(heading)}</h3>')
+        parts.append(_table_html(section, group, rows))
     for note in section.provenance_notes:
         differs = " ".join(section.differing)
         parts.append(f'<p class="note provenance-differs" data-differs="{_e(differs)}">'
@@ -148,22 +180,75 @@ def _section_html(section: Section, figures: Mapping[str, bytes], n_trials: int)
     return "\n".join(parts)
 
 
+def _claims_html(model: ReportModel) -> str:
+    rows = []
+    for paper, result in model.claims:
+        checks = "".join(
+            f'<li data-verdict="{_e(c.verdict)}">{_e(MARK[c.verdict])} <b>{_e(c.verdict)}</b>: '
+            f"{_e(c.statement)}" + (f" ({_e(c.numbers)})" if c.numbers else "")
+            + (f' <span class="muted">(the paper\'s own trials: '
+                               f"{_e(c.paper_verdict)})</span>" if c.paper_verdict else "")
+            + "</li>" for c in result.checks)
+        if result.reasons:
+            checks += ('<li class="why">not testable here: '
+                       + _e("; ".join(result.reasons)) + "</li>")
+        caveats = "".join(f'<p class="muted">{_e(c)}</p>' for c in result.caveats)
+        cls = result.verdict.replace(" ", "-")
+        rows.append(f'<tr class="verdict-{_e(cls)}" data-claim="{_e(result.claim.id)}" '
+                    f'data-verdict="{_e(result.verdict)}"><td class="claim">'
+                    f"{_e(result.claim.claim)}</td><td>"
+                    f"{_e(', '.join(map(str, result.claim.tables)))}</td>"
+                    f'<td class="verdict">{_e(MARK[result.verdict])} {_e(result.verdict)}</td>'
+                    f"<td><ul>{checks}</ul>{caveats}</td></tr>")
+    return ('<section id="claims"><h2>The paper\'s claims</h2>'
+            f'<p class="muted">{_e(CLAIMS_INTRO.replace("*", ""))}</p><table class="claims">'
+            "<thead><tr>"
+            "<th>claim</th><th>tables</th><th>verdict</th><th>checks</th></tr></thead><tbody>"
+            + "".join(rows) + "</tbody></table></section>")
+
+
+def _units_html(model: ReportModel) -> str:
+    rows = []
+    for u in model.units:
+        data = {"table": u.table, "row": u.label}
+        if u.paper_speed_mps is not None:
+            data["paper-speed"] = u.paper_speed_mps
+        if u.paper_limit_s is not None:
+            data["paper-limit"] = u.paper_limit_s
+        rows.append(f"<tr{_attrs(data)}><td>{u.table}</td><td>{_e(u.label)}</td>"
+                    f"<td>{_e(u.ran_with)}</td><td>{_e(u.our_speed or DASH)}</td>"
+                    f"<td>{_e(u.paper_speed or DASH)}</td>"
+                    f"<td>{_e(f'{u.paper_limit_s:g} s' if u.paper_limit_s else 'not implied')}"
+                    "</td></tr>")
+    notes = "".join(f"<li>{_e(n)}</li>" for n in limit_notes(model))
+    return ('<section id="units"><h2>Speed, time step and time limit</h2>'
+            f'<p class="muted">{_e(UNITS_INTRO)}</p><table class="units"><thead><tr>'
+            "<th>table</th><th>row</th><th>ran with</th><th>our average speed (TD / ST)</th>"
+            "<th>paper's average speed (TD / ST)</th><th>paper's time limit</th></tr></thead>"
+            "<tbody>" + "".join(rows) + f"</tbody></table><ul>{notes}</ul></section>")
+
+
 def render_html(model: ReportModel, figures: Mapping[str, bytes], n_trials: int) -> str:
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
              f"<title>{_e(model.title)}</title><style>{CSS}</style></head><body>",
-             f"<h1>{_e(model.title)}</h1>", '<section id="header"><dl class="facts">']
+             f"<h1>{_e(model.title)}</h1>"]
+    if model.claims:
+        parts.append(_claims_html(model))
+    parts.append('<section id="header"><h2>What was run</h2><dl class="facts">')
     for key, value in model.facts.items:
         parts.append(f"<dt>{_e(key)}</dt><dd>{_e(value)}</dd>")
     parts.append("</dl>")
     for note in model.facts.notes:
         parts.append(f'<p class="note">{_e(note)}</p>')
     parts.append("</section>")
+    if model.units:
+        parts.append(_units_html(model))
     if "success" in figures:
         parts.append('<section id="success-rates"><h2>Success rates</h2><figure>'
                      + _img(figures["success"], "success rates with 95 % Wilson intervals")
                      + "<figcaption>Bars: our success rate; whiskers: its 95 % Wilson interval; "
-                       "◆: the paper's value (where transcribed).</figcaption></figure>"
+                       "◆: the paper's value.</figcaption></figure>"
                        "</section>")
     for section in model.sections:
         parts.append(_section_html(section, figures, n_trials))

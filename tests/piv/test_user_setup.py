@@ -32,8 +32,11 @@ def test_no_shipped_config_reads_the_development_data():
     shipped = [*REPO.joinpath("oslkit").rglob("*.yaml"), *REPO.joinpath("conf").rglob("*.yaml"),
                *REPO.joinpath("plugins").rglob("*.yaml")]
     assert shipped
-    offending = [str(p.relative_to(REPO)) for p in shipped
-                 if "shared/data" in p.read_text(encoding="utf-8")]
+    def reads_it(path: Path) -> bool:  # a value, not a comment saying where data came from
+        return any("shared/data" in line.split("#", 1)[0]
+                   for line in path.read_text(encoding="utf-8").splitlines())
+
+    offending = [str(p.relative_to(REPO)) for p in shipped if reads_it(p)]
     assert not offending, f"shipped configs that read ../shared/data: {offending}"
 
 

@@ -1,9 +1,12 @@
 """Real run folders for the report tests, made once per test session by the real command line:
 
-* a Hydra multirun of ``original_moth`` and ``flipped_moth`` (jobs 0 and 1, with
-  ``sweep_summary.csv``, ``.hydra/overrides.yaml``, ``steps.csv``, ``trajectories.png``), and
-* an LLM run (``flipped_3shot`` with the scripted backend, reading a tiny memory of 24
-  experiences written here with the hashing embedder), which writes ``decisions.jsonl``;
+* a Hydra multirun of the seed paper's rows ``t4_moth`` and ``t5_moth`` (the moth on the
+  original and the flipped map: jobs 0 and 1, with ``sweep_summary.csv``,
+  ``.hydra/overrides.yaml``, ``steps.csv``, ``trajectories.png``), and
+* an LLM run of row ``t5_llm`` (``flipped_3shot`` with the scripted backend, reading a tiny
+  memory of 24 experiences written here with the hashing embedder), which writes
+  ``decisions.jsonl``: Table 5's "(LLM) Adaptive-Hint (3-shot)" and Table 2's "3-shot, flipped
+  map" (a row of ours that shares its job);
 
 ``sweep`` copies them into one sweep folder (the LLM run as job 2) for a test to change.
 """
@@ -56,11 +59,11 @@ def real_runs(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> dict
     root = tmp_path_factory.mktemp("report-runs")
     moth, llm = root / "moth", root / "llm"
     # both at once (the plume's frame cache is built once under its lock)
-    procs = [_start(["--multirun", "+experiment=original_moth,flipped_moth",
+    procs = [_start(["--multirun", "+row=t4_moth,t5_moth",
                      f"episode.trials={MOTH_TRIALS}", f"hydra.sweep.dir={moth}"], root, cache_dir)]
     _tiny_memory(root / "memory")
     procs.append(_start([
-        "+experiment=flipped_3shot", "llm_backend=scripted", "llm_backend.mode=threshold",
+        "+row=t5_llm", "llm_backend=scripted", "llm_backend.mode=threshold",
         "retriever.embedder=hashing", "~retriever.embedder_options.threads",
         f"retriever.path={root / 'memory'}", "episode.decision_period_steps=1",
         f"episode.trials={LLM_TRIALS}",
@@ -79,7 +82,8 @@ def real_runs(tmp_path_factory: pytest.TempPathFactory, cache_dir: Path) -> dict
 
 @pytest.fixture
 def sweep(real_runs: dict[str, Path], tmp_path: Path) -> Path:
-    """A sweep folder of three real jobs: 0 original_moth, 1 flipped_moth, 2 flipped_3shot."""
+    """A sweep folder of three real jobs: 0 t4_moth (original_moth), 1 t5_moth (flipped_moth),
+    2 t5_llm (flipped_3shot)."""
     folder = tmp_path / "sweep"
     shutil.copytree(real_runs["moth"], folder)
     shutil.copytree(real_runs["llm"], folder / "2")

@@ -1,6 +1,8 @@
 """The report of run and sweep folders (oslkit.report): its tables hold the job folders'
-summary.csv numbers, the paper column reads the paper-tables file, an interrupted sweep
-rebuilds, and ``python -m oslkit report DIR`` says what is wrong with bad input (exit 2)."""
+summary.csv numbers beside the paper's data file, row for row in the paper's order and with its
+labels; the rows we add, the rows that share a job and the real robot's rows are marked and kept
+apart; an interrupted sweep rebuilds with the paper's numbers for the rows not run; a data file
+that does not fit its row configs is one error naming the row (exit 2)."""
 
 from __future__ import annotations
 
@@ -16,12 +18,17 @@ import yaml
 
 from oslkit.cli import run_command
 from oslkit.metrics import wilson_interval
-from oslkit.report import ReportError, build_report, collect, load_paper_tables
+from oslkit.report import ReportError, build_report, collect, load_paper
 from oslkit.report.figures import WorldMaps, panel_for
 from oslkit.report.model import INSIDE, OUTSIDE
 
-from _reportruns import MOTH_TRIALS, md_tables as _md_tables, report_env
+from _reportruns import (MOTH_TRIALS, PAPER, copy_paper, md_tables as _md_tables, paper_data,
+                         point_jobs, report_env, set_row)
+from _reportruns import paper_cells as _paper_cells, published as _published
 from _reportruns import section as _section
+
+MOTH = "Moth-inspired method"
+LLM_T5 = "(LLM) Adaptive-Hint (3-shot)"
 
 
 def _summary(job: Path) -> dict[str, str]:
@@ -43,33 +50,87 @@ def _check_cells(row: dict[str, str], s: dict[str, str]) -> None:
 
 
 # ----------------------------------------------------------------------------- the tables
-def test_tables_hold_the_summary_csv_numbers(sweep: Path) -> None:
+def test_tables_hold_the_summary_csv_numbers_beside_the_papers(sweep: Path) -> None:
     paths = build_report(sweep)
     assert paths.md == sweep / "report.md" and paths.html == sweep / "report.html"
-    tables = _md_tables(paths.md.read_text(encoding="utf-8"))
-    moth = next(r for r in _section(tables, 4) if r["row"] == "Moth")
+    text = paths.md.read_text(encoding="utf-8")
+    tables = _md_tables(text)
+    data = paper_data()
+    moth = next(r for r in _section(tables, 4) if r["row"] == MOTH)
     assert moth["job"].startswith("0: original_moth")
     _check_cells(moth, _summary(sweep / "0"))
-    flipped = next(r for r in _section(tables, 5) if r["row"] == "Moth")
+    assert (moth["paper SR"], moth["paper TD (m)"], moth["paper ST (s)"]) == _paper_cells(
+        dict(_published(data, 4))[MOTH])
+    flipped = next(r for r in _section(tables, 5) if r["row"] == MOTH)
     _check_cells(flipped, _summary(sweep / "1"))
-    # the LLM job is Table 2's "3-shot, flipped" and Table 5's LLM row
-    for number, label in ((2, "3-shot, flipped"), (5, "LLM")):
-        row = next(r for r in _section(tables, number) if r["row"] == label)
-        assert row["job"].startswith("2: flipped_3shot")
-        _check_cells(row, _summary(sweep / "2"))
-        assert "fallback" in row["notes"]
-    # rows of a table that this sweep did not run are listed as such, and no paper value is
-    # invented: the packaged file has none transcribed
-    dqn = next(r for r in _section(tables, 4) if r["row"] == "DQN 1000")
-    assert dqn["SR [95% CI]"] == "not in this folder"
-    assert {r["paper SR"] for t in (2, 4, 5) for r in _section(tables, t)} == {"—"}
-    text = paths.md.read_text(encoding="utf-8")
-    assert "paper's published values are not transcribed" in text
+    assert flipped["paper SR"] == "7/10 = 0.70" and flipped["paper TD (m)"] == "3.85"
+    # the LLM job is Table 5's Adaptive-Hint 3-shot row and, beyond the paper, Table 2's
+    # "3-shot, flipped map" (a row of ours: no paper column)
+    five = next(r for r in _section(tables, 5) if r["row"] == LLM_T5)
+    assert five["job"].startswith("2: flipped_3shot")
+    _check_cells(five, _summary(sweep / "2"))
+    assert "fallback" in five["notes"] and five["paper SR"] == "8/10 = 0.80"
+    beyond = next(r for r in _section(tables, 2) if r["row"] == "3-shot, flipped map")
+    assert beyond["job"].startswith("2: flipped_3shot") and "paper SR" not in beyond
+    assert "not in the paper: the paper's Table 2 has the original map only" in beyond["notes"]
+    assert "the same job as Table 5's \"(LLM) Adaptive-Hint (3-shot)\"" in beyond["notes"]
+    assert "### Beyond the paper: the same memory levels on the flipped map" in text
+    # the paper's own Table 2 rows come first, with its numbers, though not run here
+    two = _section(tables, 2)
+    assert [r["row"] for r in two[:3]] == ["0-shot", "3-shot", "5-shot"]
+    for (label, published), row in zip(_published(data, 2), two[:3]):
+        assert row["SR [95% CI]"] == "not run"
+        assert (row["paper SR"], row["paper TD (m)"], row["paper ST (s)"]) == _paper_cells(
+            published)
+    # every row of Table 4, in the paper's order, with the paper's labels
+    assert [r["row"] for r in _section(tables, 4)] == [x for x, _ in _published(data, 4)]
+    dqn = next(r for r in _section(tables, 4) if r["row"] == "DQN, 1000 training episodes")
+    assert dqn["SR [95% CI]"] == "not run" and dqn["paper SR"] == "8/10 = 0.80"
     assert "SmolLM2-135M" in text and "llm_backend=scripted" in text
     assert "report_files/success_rates.png" in text
     for png in ("success_rates.png", "trajectories_table-4.png", "trajectories_table-5.png"):
         assert (sweep / "report_files" / png).stat().st_size > 5000
     assert not list(sweep.glob(".report*.tmp"))  # written atomically, nothing left over
+
+
+def test_the_report_says_where_the_papers_numbers_come_from(sweep: Path) -> None:
+    text = build_report(sweep, maps=False).md.read_text(encoding="utf-8")
+    assert text.index("## The paper's claims") < text.index("## What was run")
+    facts = text.split("## What was run")[1].split("\n## ")[0]
+    assert f"read from {PAPER}/paper_tables.yaml" in facts
+    assert paper_data()["source"] in facts
+    for note in paper_data()["notes"]:  # the data file's notes, as they are
+        assert f"The paper's data file notes: {note}" in facts
+
+
+def test_a_partial_sweep_shows_every_published_row(sweep: Path) -> None:
+    """A reproduction started with every row (its reproduce.yaml) of which three jobs ran:
+    every table is there, every published row with the data file's numbers, and the rows
+    without a job say "not run"."""
+    paper = load_paper(PAPER)
+    (sweep / "reproduce.yaml").write_text(yaml.safe_dump(
+        {"paper": PAPER, "rows": list(paper.rows), "trials": None, "overrides": []}))
+    tables = _md_tables(build_report(sweep, maps=False).md.read_text(encoding="utf-8"))
+    data = paper_data()
+    for number in (2, 3, 4, 5, 6):
+        rows = [r for r in _section(tables, number) if "paper SR" in r]
+        trials = 5 if number == 6 else None
+        assert [r["row"] for r in rows] == [x for x, _ in _published(data, number)]
+        for (label, published), row in zip(_published(data, number), rows):
+            assert (row["paper SR"], row["paper TD (m)"], row["paper ST (s)"]) == _paper_cells(
+                published, trials), (number, label)
+            if row["job"] == "—":
+                assert row["SR [95% CI]"] == "not run" and row["TD (m)"] == "—"
+    # Table 6: the paper's six rows (5-shot included), then ours, marked
+    six = _section(tables, 6)
+    assert [r["row"] for r in six] == [
+        "Adaptive-Hint, 0-shot", "Adaptive-Hint, 3-shot", "Adaptive-Hint, 5-shot",
+        "Adaptive-No Hint, 0-shot", "Adaptive-No Hint, 3-shot", "Hint Only, 3-shot",
+        "Hint Only, 0-shot", MOTH, "DQN, 5000 training episodes"]
+    assert all("not in the paper:" in r["notes"] for r in six[6:])
+    # Table 5: the paper's three LLM rows
+    assert [r["row"] for r in _section(tables, 5)][:3] == [
+        "(LLM) Adaptive-Hint (0-shot)", LLM_T5, "(LLM) Adaptive-No Hint (3-shot)"]
 
 
 def test_wilson_intervals_are_the_runs(sweep: Path) -> None:
@@ -80,54 +141,53 @@ def test_wilson_intervals_are_the_runs(sweep: Path) -> None:
             wilson_interval(s.successes, s.trials), abs=1e-12)
 
 
-def test_the_paper_column_reads_the_paper_tables_file(sweep: Path, tmp_path: Path) -> None:
-    """Made-up published numbers in a temporary file: they are shown, and a published SR outside
-    our interval is marked (one inside is not)."""
-    packaged = Path(__file__).parents[2] / "oslkit" / "report" / "paper_tables.yaml"
-    data = yaml.safe_load(packaged.read_text(encoding="utf-8"))
+def test_the_paper_column_reads_the_papers_data_file(sweep: Path, tmp_path: Path) -> None:
+    """A copy of the paper with other numbers (a paper of its own, in a folder): they are shown,
+    and a published SR outside our interval is marked (one inside is not)."""
+    fake = copy_paper(tmp_path / "paper")
+    data = yaml.safe_load((fake / "paper_tables.yaml").read_text(encoding="utf-8"))
     ours = {name: _summary(sweep / name) for name in ("0", "1")}
+    low = float(ours["0"]["success_ci_low"])
+    far = [0, 10] if low > 0 else [10, 10]  # outside our interval
+    k1 = int(ours["1"]["successes"])
     for table in data["tables"]:
         for row in table["rows"]:
-            if (table["table"], row["label"]) == (4, "Moth"):  # far above our interval
-                row.update(sr=0.99, td_m=9.87, td_sd_m=1.23, st_s=432.1, paper_trials=None,
-                           source="made up for a test")
-            if (table["table"], row["label"]) == (5, "Moth"):  # our own rate: inside
-                row.update(sr=float(ours["1"]["success_rate"]), td_m=1.5, st_s=60.0,
-                           paper_trials=MOTH_TRIALS, source="made up for a test")
-    fake = tmp_path / "paper.yaml"
-    fake.write_text(yaml.safe_dump(data, allow_unicode=True), encoding="utf-8")
-    assert float(ours["0"]["success_ci_high"]) < 0.99
-
-    paths = build_report(sweep, paper_tables=fake, title="made-up paper", maps=False)
+            if row.get("algorithm") == "Moth-inspired method" and table["id"] == 4:
+                row.update(sr=far, td_m=9.87, st_s=432.1)
+            if row.get("algorithm") == "Moth-inspired method" and table["id"] == 5:
+                row.update(sr=[k1, MOTH_TRIALS], td_m=1.5, st_s=60.0)  # our own rate: inside
+    (fake / "paper_tables.yaml").write_text(yaml.safe_dump(data, allow_unicode=True),
+                                            encoding="utf-8")
+    point_jobs(sweep, fake)
+    paths = build_report(sweep, title="another paper", maps=False)
     text = paths.md.read_text(encoding="utf-8")
-    assert text.startswith("# made-up paper")
+    assert text.startswith("# another paper")
     tables = _md_tables(text)
-    four = next(r for r in _section(tables, 4) if r["row"] == "Moth")
+    four = next(r for r in _section(tables, 4) if r["row"] == MOTH)
     assert (four["paper SR"], four["paper TD (m)"], four["paper ST (s)"]) == (
-        "0.99", "9.87 ± 1.23", "432.1")
+        f"{far[0]}/10 = {far[0] / 10:.2f}", "9.87", "432.1")
     assert four["paper SR in our CI"] == OUTSIDE
-    five = next(r for r in _section(tables, 5) if r["row"] == "Moth")
-    k = round(float(ours["1"]["success_rate"]) * MOTH_TRIALS)
-    assert five["paper SR"] == f"{k}/{MOTH_TRIALS} = {float(ours['1']['success_rate']):.2f}"
+    five = next(r for r in _section(tables, 5) if r["row"] == MOTH)
+    assert five["paper SR"] == f"{k1}/{MOTH_TRIALS} = {k1 / MOTH_TRIALS:.2f}"
     assert five["paper SR in our CI"] == INSIDE
-    assert "not transcribed" not in text.split("## ")[0]  # the header no longer says so
+    assert f"read from {fake}/paper_tables.yaml" in text
     html = paths.html.read_text(encoding="utf-8")
-    assert html.count('<tr class="outside"') == 1
+    assert len(re.findall(r'<tr class="outside[ "]', html)) == 1
 
 
 def test_seeds_of_one_row_are_pooled(sweep: Path, cache_dir: Path) -> None:
-    """A second seed of the original-map moth job (a real run, as ``seed=0,1`` makes): Table 4's
-    moth row lists both jobs and a pooled row of their 2 × 6 trials, with the Wilson interval of
-    the summed successes and the mean and sd over all the trials."""
+    """A second seed of the original-map moth row (a real run, as ``seed=0,1`` makes): Table
+    4's moth row lists both jobs and a pooled row of their 2 × 6 trials, with the Wilson
+    interval of the summed successes and the mean and sd over all the trials."""
     done = subprocess.run(
-        [sys.executable, "-m", "oslkit", "+experiment=original_moth",
+        [sys.executable, "-m", "oslkit", "+row=t4_moth",
          f"episode.trials={MOTH_TRIALS}", "seed=1", f"cache_dir={cache_dir}",
          "output.progress=false", "output.plot=false", f"hydra.run.dir={sweep / '3'}"],
         cwd=sweep, env=report_env(cache_dir), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     paths = build_report(sweep, maps=False)
     four = [r for r in _section(_md_tables(paths.md.read_text(encoding="utf-8")), 4)
-            if r["row"] == "Moth"]
+            if r["row"] == MOTH]
     assert [r["job"].split(":")[0] for r in four] == ["0", "3", "pooled"], four
     assert four[2]["job"] == "pooled: 2 jobs, seeds 0, 1 (0, 3)"
     s0, s1 = _summary(sweep / "0"), _summary(sweep / "3")
@@ -141,24 +201,82 @@ def test_seeds_of_one_row_are_pooled(sweep: Path, cache_dir: Path) -> None:
     sd = (sum((d - mean) ** 2 for d in dist) / (len(dist) - 1)) ** 0.5
     assert four[2]["TD (m)"] == f"{mean:.2f} ± {sd:.2f}"
     html = paths.html.read_text(encoding="utf-8")
-    assert re.search(r'<tr class="pooled" data-pooled="0 3" data-table="4" data-row="Moth"', html)
-    # the flipped map's moth job differs in more than its seed: not pooled with anything
+    assert re.search(r'<tr class="group-paper pooled" data-group="paper" data-pooled="0 3" '
+                     r'data-table="4" data-row="Moth-inspired method"', html)
+    # the flipped map's moth job is another row: not pooled with anything
     assert [r["job"].split(":")[0] for r in _section(_md_tables(
-        paths.md.read_text(encoding="utf-8")), 5) if r["row"] == "Moth"] == ["1"]
+        paths.md.read_text(encoding="utf-8")), 5) if r["row"] == MOTH] == ["1"]
 
 
-def test_the_packaged_paper_tables_cover_tables_2_to_6_and_invent_nothing() -> None:
-    paper = load_paper_tables()
-    assert [t.table for t in paper.tables] == [2, 3, 4, 5, 6]
-    labels = {(r.table, r.label) for t in paper.tables for r in t.rows}
-    assert {(2, "3-shot, flipped"), (3, "Hint Only"), (4, "DQN 1000"), (5, "Moth"),
-            (6, "Adaptive-No Hint, 3-shot"), (6, "DQN")} <= labels
-    for t in paper.tables:
-        for r in t.rows:  # a published number always says where it comes from
-            assert r.transcribed != r.source.startswith("not transcribed"), (t.table, r.label)
-    dqn = next(r for r in paper.tables[2].rows if r.label == "DQN 3000")
-    assert dict(dqn.match)["policy.episodes"] == 3000
-    assert dict(dqn.match)["experiment"] == "dqn_original"
+# ----------------------------------------------------------------------------- shared jobs
+def test_rows_that_share_a_job_say_so(sweep: Path) -> None:
+    """One job of row t4_llm (a stand-in: job 2's folder) is Table 4's LLM row, Table 3's
+    Adaptive-Hint (which Table 4 repeats: the same numbers in the paper) and Table 2's 3-shot
+    (a separate run in the paper, the same config here): three rows, one job, each saying so."""
+    shutil.copytree(sweep / "2", sweep / "3")
+    set_row(sweep / "3", "t4_llm", plume_source__flip=False)
+    tables = _md_tables(build_report(sweep, maps=False).md.read_text(encoding="utf-8"))
+    rows = {n: next(r for r in _section(tables, n) if r["row"] == label)
+            for n, label in ((2, "3-shot"), (3, "Adaptive-Hint"), (4, LLM_T5))}
+    assert {r["job"].split(":")[0] for r in rows.values()} == {"3"}
+    assert "the paper repeats Table 3's \"Adaptive-Hint\" here (the same numbers: 10/10 = 1.00, " \
+           "1.93 m, 13.5 s)" in rows[4]["notes"]
+    assert ("the paper ran this setting again for Table 2's \"3-shot\" (separate runs: 10/10 = "
+            "1.00, 2.19 m, 14.5 s there, 10/10 = 1.00, 1.93 m, 13.5 s here); ours is one job"
+            in rows[3]["notes"])
+    assert "its job is also Table 3's \"Adaptive-Hint\", Table 4's" in rows[2]["notes"]
+    assert rows[2]["paper TD (m)"] == "2.19" and rows[3]["paper TD (m)"] == "1.93"
+
+
+# ----------------------------------------------------------------------------- Table 6
+def test_table_6_is_the_twin_beside_the_real_robot_and_robot_rows_stay_apart(
+        sweep: Path) -> None:
+    """A twin's job and a robot's job (+setup=turtlebot3: a ROS platform) of Table 6's rows
+    (stand-ins: copies of job 0): the heading says what is compared, the robot's rows are a
+    group of their own, and the claims and units read the twin's only."""
+    for name, row, robot in (("6a", "t6_moth", False), ("6b", "t6_moth", True),
+                             ("6c", "t6_adaptive_hint_0shot", True)):
+        shutil.copytree(sweep / "0", sweep / name)
+        extra = {"platform__name": "ros", "hardware": {"ros": 1}} if robot else {}
+        set_row(sweep / name, row, **extra)
+    text = build_report(sweep, maps=False).md.read_text(encoding="utf-8")
+    heading = next(line for line in text.splitlines() if line.startswith("## Table 6:"))
+    assert "simulated twin" in heading and "real robot" in heading
+    six = text.split(heading)[1].split("\n## ")[0]
+    ours, robot = six.split("### Rows of ours")[1], six.split("### On the real robot")[1]
+    assert six.index("### Rows of ours") < six.index("### On the real robot")
+    assert "| 6a: " in ours.split("### On the real robot")[0]
+    assert "| 6b: " in robot and "| 6c: " in robot and "| 6b: " not in six.split("### ")[0]
+    robot_rows = [r for r in _section(_md_tables(text), 6) if r["job"].startswith("6c:")]
+    assert robot_rows[0]["paper SR"] == "4/5 = 0.80"  # Adaptive-Hint 0-shot: 0.8 of 5 runs
+    # the units are the twin's (and the paper's for every published row): not the robot's
+    units = [u for u in _md_tables(text)["Speed, time step and time limit"] if u["table"] == "6"]
+    assert [u["row"] for u in units] == [x for x, _ in _published(paper_data(), 6)] + [MOTH]
+    assert {u["ran with"] for u in units[:6]} == {"not run"}
+    assert units[6]["ran with"].startswith("v ")
+
+
+# ----------------------------------------------------------------------------- speed, limits
+def test_units_show_what_each_row_ran_with_beside_what_the_paper_implies(sweep: Path) -> None:
+    text = build_report(sweep, maps=False).md.read_text(encoding="utf-8")
+    units = {(u["table"], u["row"]): u for u in _md_tables(text)["Speed, time step and time limit"]}
+    data = dict(_published(paper_data(), 4))[MOTH]
+    moth = units[("4", MOTH)]
+    config = yaml.safe_load((sweep / "0" / "config.yaml").read_text(encoding="utf-8"))
+    assert moth["ran with"] == (f"v {config['motion']['speed_mps']:g} m/s adaptive · dt "
+                                f"{config['dt_s']:g} s · limit "
+                                f"{config['episode']['time_limit_s']:g} s")
+    assert moth["paper's average speed (TD / ST)"] == (
+        f"{data['td_m']:g} m / {data['st_s']:g} s = {data['td_m'] / data['st_s']:.3f} m/s")
+    s = _summary(sweep / "0")
+    td, st = float(s["distance_m_mean"]), float(s["time_s_mean"])
+    assert moth["our average speed (TD / ST)"] == f"{td:.2f} m / {st:.1f} s = {td / st:.3f} m/s"
+    # the time limit: the st_s of Table 5's rows that failed every trial
+    failed = {r["st_s"] for _, r in _published(paper_data(), 5) if r["sr"][0] == 0}
+    assert failed == {99} and moth["paper's time limit"] == "99 s"
+    assert re.search(r"Tables [\d, ]*4, 5: 99 s — the rows that found the source in none of "
+                     r"their trials list that search time \(Table 5's \"DQN, 1000 training "
+                     r"episodes\": 0/10, 99 s; ", text)
 
 
 # ----------------------------------------------------------------------------- interrupted
@@ -181,14 +299,14 @@ def test_an_interrupted_sweep_rebuilds(sweep: Path) -> None:
     assert jobs["1"]["status"] == f"incomplete: 2 of {MOTH_TRIALS} trials"
     assert jobs["1"]["numbers from"] == "trials.csv"
     assert jobs["3"]["status"] == "not run" and jobs["4"]["status"] == "not run"
-    row = next(r for r in _section(tables, 5) if r["row"] == "Moth")
+    row = next(r for r in _section(tables, 5) if r["row"] == MOTH)
     kept = list(csv.DictReader(lines[:3]))
     k = sum(r["outcome"] == "success" for r in kept)
     lo, hi = wilson_interval(k, 2)
     assert row["SR [95% CI]"] == f"{k}/2 = {k / 2:.2f} [{lo:.2f}, {hi:.2f}]"
-    assert "incomplete: 2 of" in row["notes"]
+    assert "incomplete: 2 of" in row["notes"] and row["paper SR"] == "7/10 = 0.70"
     # the finished job's row is unchanged
-    _check_cells(next(r for r in _section(tables, 4) if r["row"] == "Moth"), _summary(sweep / "0"))
+    _check_cells(next(r for r in _section(tables, 4) if r["row"] == MOTH), _summary(sweep / "0"))
 
 
 def test_a_single_run_folder(real_runs: dict[str, Path], tmp_path: Path) -> None:
@@ -198,10 +316,84 @@ def test_a_single_run_folder(real_runs: dict[str, Path], tmp_path: Path) -> None
     assert collection.kind == "run" and [j.status for j in collection.jobs] == ["complete"]
     text = build_report(run, maps=False).md.read_text(encoding="utf-8")
     assert "## Decisions" in text and "one run" in text
-    _check_cells(next(r for r in _section(_md_tables(text), 2) if r["row"] == "3-shot, flipped"),
+    _check_cells(next(r for r in _section(_md_tables(text), 5) if r["row"] == LLM_T5),
                  _summary(run))
 
 
+def test_a_folder_of_no_row_has_no_paper_column(real_runs: dict[str, Path],
+                                                tmp_path: Path) -> None:
+    """A run that is no row of a paper (a plain experiment) is listed under "Other runs"."""
+    run = tmp_path / "run"
+    shutil.copytree(real_runs["llm"], run)
+    config = yaml.safe_load((run / "config.yaml").read_text(encoding="utf-8"))
+    config["row"] = {}
+    (run / "config.yaml").write_text(yaml.safe_dump(config), encoding="utf-8")
+    text = build_report(run, maps=False).md.read_text(encoding="utf-8")
+    assert "## Other runs" in text and "## Table" not in text and "paper SR" not in text
+    assert "No job here ran a row of a paper's tables" in text
+
+
+def test_a_row_job_from_before_rows_named_their_paper_is_the_seed_papers(sweep: Path) -> None:
+    """Sweeps made before ``row.paper`` existed hold ``row.id`` alone: their jobs are still the
+    seed paper's rows."""
+    for config in sweep.glob("*/config.yaml"):
+        data = yaml.safe_load(config.read_text(encoding="utf-8"))
+        del data["row"]["paper"]
+        config.write_text(yaml.safe_dump(data), encoding="utf-8")
+    tables = _md_tables(build_report(sweep, maps=False).md.read_text(encoding="utf-8"))
+    _check_cells(next(r for r in _section(tables, 4) if r["row"] == MOTH), _summary(sweep / "0"))
+    assert not any(title.startswith("Other runs") for title in tables)
+
+
+# ----------------------------------------------------------------------------- checked data
+def _edit(paper: Path, change) -> None:
+    data = yaml.safe_load((paper / "paper_tables.yaml").read_text(encoding="utf-8"))
+    change(data)
+    (paper / "paper_tables.yaml").write_text(yaml.safe_dump(data, allow_unicode=True),
+                                             encoding="utf-8")
+
+
+def _table(data: dict, number: int) -> dict:
+    return next(t for t in data["tables"] if t["id"] == number)
+
+
+@pytest.mark.parametrize("change, says", [
+    (lambda d: _table(d, 4)["rows"][2].pop("st_s"),
+     "table 4, row 3 (DQN, 1000 training episodes): st_s is missing"),
+    (lambda d: _table(d, 3)["rows"][1].update(sr="8 of 10"),
+     "table 3, row 2 (Adaptive-No Hint): sr must be [successes, trials]"),
+    (lambda d: _table(d, 5)["rows"][0].update(td_m="2.53 m"),
+     "table 5, row 1 ((LLM) Adaptive-Hint (0-shot)): td_m must be a number, got '2.53 m'"),
+    (lambda d: _table(d, 6)["rows"][0].update(sr_fraction=0.7),
+     "table 6, row 1 (Adaptive-Hint, 0-shot): sr_fraction 0.7 of 5 runs is not a whole number"),
+    (lambda d: d["tables"].append({"id": 7, "about": "x", "columns": ["algorithm", "sr"],
+                                   "rows": [{"algorithm": "A", "sr": [1, 2]}]}),
+     "table 7 is unknown here: no row config belongs to it"),
+    (lambda d: _table(d, 4)["rows"][4].update(training_episodes=7000),
+     "table 4, row 5 (DQN, 7000 training episodes): no row config has this label"),
+])
+def test_a_data_file_that_does_not_fit_is_one_error_naming_the_row(
+        change, says, sweep: Path, tmp_path: Path, capsys) -> None:
+    paper = copy_paper(tmp_path / "paper")
+    _edit(paper, change)
+    with pytest.raises(ReportError, match=re.escape(says)):
+        load_paper(paper, cache=False)
+    assert run_command("report", [str(sweep), "--no-maps", "--paper", str(paper)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and says in err and "Traceback" not in err
+
+
+def test_a_row_config_the_paper_does_not_have_is_an_error(tmp_path: Path) -> None:
+    paper = copy_paper(tmp_path / "paper")
+    path = paper / "rows" / "t6_moth.yaml"
+    path.write_text(path.read_text().replace("  ours: the paper's Table 6 has no moth row\n", ""))
+    with pytest.raises(ReportError, match=re.escape(
+            "row config t6_moth (Table 6): its label 'Moth-inspired method' matches no row of "
+            "the paper's Table 6")):
+        load_paper(paper, cache=False)
+
+
+# ----------------------------------------------------------------------------- figures
 def test_trajectory_segments_know_surge_from_cast(sweep: Path) -> None:
     job = collect(sweep).jobs[0]
     worlds = WorldMaps(enabled=False)
@@ -253,16 +445,16 @@ def test_report_command_exit_codes(sweep: Path, tmp_path: Path, capsys, cache_di
     assert proc.stderr.strip().splitlines() == [
         f"oslkit report: error: {tmp_path / 'missing'} does not exist"]
 
-    # the same code path in-process: a file, a folder without runs
+    # the same code path in-process: a file, a folder without runs, no such paper
     a_file = tmp_path / "notes.txt"
     a_file.write_text("x")
     empty = tmp_path / "empty"
     (empty / "sub").mkdir(parents=True)
-    for bad, says in ((a_file, "is not a folder"), (empty, "holds no runs")):
+    for args, says in (([str(a_file)], "is not a folder"), ([str(empty)], "holds no runs"),
+                       ([str(sweep), "--paper", str(tmp_path / "nopaper")], "no such folder")):
         capsys.readouterr()
-        assert run_command("report", [str(bad)]) == 2
+        assert run_command("report", args) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and says in err and "Traceback" not in err
     with pytest.raises(ReportError):
         collect(empty)
-

@@ -2,10 +2,11 @@
 Protocol (a small client on aiohttp's websockets; nothing is downloaded).
 
 The page must load from the file with no console error and no network request, every results
-table must hold the numbers of the run folders' summary.csv (read from the DOM), and the
-decision browser must show the decision picked by trial and step. A screenshot is saved into the
-test's tmp folder. Skipped, saying how to install it, where Chromium is not installed
-(``.ci/run`` installs it)."""
+table must hold the numbers of the run folders' summary.csv (read from the DOM), every paper
+column the numbers of the paper's data file, the claims checklist the verdicts the rule gives
+on those numbers, and the decision browser must show the decision picked by trial and step.
+A screenshot is saved into the test's tmp folder. Skipped, saying how to install it, where
+Chromium is not installed (``.ci/run`` installs it)."""
 
 from __future__ import annotations
 
@@ -23,7 +24,10 @@ from typing import Any, Iterator
 
 import pytest
 
-from oslkit.report import build_report
+from oslkit.report import build_report, load_paper
+from oslkit.report.claims import VERDICTS
+
+from _reportruns import PAPER, paper_data, published
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(
@@ -216,6 +220,42 @@ def _check_rows_against_summaries(rows: list[dict], folder: Path) -> set[str]:
     return seen
 
 
+#: every row of a paper's table: its table and label, and the paper cells' data-* and text
+_PAPER_JS = """JSON.stringify(
+  Array.from(document.querySelectorAll("table.results tbody tr[data-row-id]"))
+  .filter(function (tr) { return tr.dataset.group === "paper"; })
+  .map(function (tr) {
+    function cell(c) {
+      var td = tr.querySelector("td." + c), d = {};
+      for (var k in td.dataset) { d[k] = td.dataset[k]; }
+      d.text = td.textContent;
+      return d;
+    }
+    return {table: tr.dataset.table, row: tr.dataset.row, id: tr.dataset.rowId,
+            sr: cell("paper-sr"), td: cell("paper-td"), st: cell("paper-st")};
+  }))"""
+
+
+def _check_paper_columns(rows: list[dict]) -> set[tuple[int, str]]:
+    """Every paper cell in the DOM holds the data file's number, as data-* and as text."""
+    data = paper_data()
+    seen = set()
+    for row in rows:
+        table = int(row["table"])
+        (r,) = [r for label, r in published(data, table) if label == row["row"]]
+        if "sr" in r:
+            k, n = r["sr"]
+            assert (int(row["sr"]["successes"]), int(row["sr"]["trials"])) == (k, n)
+            assert float(row["sr"]["value"]) == k / n
+            assert row["sr"]["text"] == f"{k}/{n} = {k / n:.2f}"
+        else:
+            assert float(row["sr"]["value"]) == r["sr_fraction"]
+        assert float(row["td"]["value"]) == r["td_m"] and float(row["td"]["text"]) == r["td_m"]
+        assert float(row["st"]["value"]) == r["st_s"] and float(row["st"]["text"]) == r["st_s"]
+        seen.add((table, row["row"]))
+    return seen
+
+
 # ----------------------------------------------------------------------------- tests
 def test_the_report_in_headless_chromium(browser: Chromium, sweep: Path, tmp_path: Path) -> None:
     paths = build_report(sweep)
@@ -223,7 +263,7 @@ def test_the_report_in_headless_chromium(browser: Chromium, sweep: Path, tmp_pat
     assert browser.errors() == []
     outside = [u for u in browser.requests() if not u.startswith(("file:", "data:", "about:"))]
     assert outside == [], f"the report fetched {outside}: it must be self-contained"
-    assert browser.evaluate("document.title").startswith("oslkit report")
+    assert browser.evaluate("document.title") == load_paper(PAPER).title
     images = browser.evaluate("Array.from(document.images).map("
                               "function (i) { return [i.complete, i.naturalWidth]; })")
     assert images and all(ok and width > 100 for ok, width in images)
@@ -233,6 +273,17 @@ def test_the_report_in_headless_chromium(browser: Chromium, sweep: Path, tmp_pat
     assert seen == {"0", "1", "2"}  # every job's row, each in its paper table
     sections = {(r["section"], r["job"]) for r in rows}
     assert {("table-4", "0"), ("table-5", "1"), ("table-2", "2"), ("table-5", "2")} <= sections
+    # the paper's columns: every published row of the tables shown, with the data file's numbers
+    shown = _check_paper_columns(json.loads(browser.evaluate(_PAPER_JS)))
+    assert shown == {(t, label) for t in (2, 4, 5) for label, _ in published(paper_data(), t)}
+    # the claims checklist opens the page, one row per claim, each with a verdict
+    claims = json.loads(browser.evaluate(
+        'JSON.stringify(Array.from(document.querySelectorAll("table.claims tr[data-claim]"))'
+        '.map(function (tr) { return [tr.dataset.claim, tr.dataset.verdict,'
+        ' tr.querySelector("td.verdict").textContent]; }))'))
+    assert [c[0] for c in claims] == [c.id for c in load_paper(PAPER).claims]
+    assert all(v in VERDICTS and v in text for _, v, text in claims)
+    assert browser.evaluate('document.querySelector("h1").nextElementSibling.id') == "claims"
 
     # the decision browser: pick job 2, a trial and a step as a person would (select + change)
     lines = (sweep / "2" / "decisions.jsonl").read_text(encoding="utf-8").splitlines()

@@ -57,21 +57,21 @@ def test_every_row_and_job_says_what_made_it(sweep: Path) -> None:
     paths = build_report(sweep, maps=False)
     text = paths.md.read_text(encoding="utf-8")
     assert "do not record the version" not in text
-    header = text.split("## ")[0]
+    header = _chapters(text)["What was run"]
     record = _provenance(sweep / "0")
     commit = (record["git"] or {}).get("commit")
     made = f"oslkit {__version__} @ " + (commit[:10] if commit else "not a git checkout")
     assert f"runs made with {made}" in header
     # the sweep folder's own record: the command that launched the moth multirun
-    assert "**sweep started by**: `python -m oslkit --multirun +experiment=original_moth," \
-        in header
+    assert "**sweep started by**: `python -m oslkit --multirun +row=t4_moth,t5_moth" in header
 
     tables = md_tables(text)
-    moth = next(r for r in section(tables, 4) if r["row"] == "Moth")
+    moth = next(r for r in section(tables, 4) if r["row"] == "Moth-inspired method")
     assert moth["made with"].startswith(made)
-    llm = next(r for r in section(tables, 2) if r["row"] == "3-shot, flipped")
+    llm = next(r for r in section(tables, 2) if r["row"] == "3-shot, flipped map")
     assert llm["made with"].startswith(made) and llm["made with"].endswith("; scripted")
-    assert next(r for r in section(tables, 4) if r["row"] == "DQN 1000")["made with"] == ""
+    dqn = next(r for r in section(tables, 4) if r["row"] == "DQN, 1000 training episodes")
+    assert dqn["made with"] == ""
     chapters = _chapters(text)
     assert not any(_warnings(_table_chapter(chapters, n)) for n in (2, 4, 5))  # one oslkit
 
@@ -122,7 +122,7 @@ def test_rows_made_with_different_versions_are_flagged(sweep: Path) -> None:
     assert five["2"]["made with"].startswith(f"oslkit {__version__} @ 0123456789")
     assert "torch 2.12.0" in five["2"]["made with"]
     assert f"torch {torch_here}" in five["1"]["made with"]
-    header = text.split("## ")[0]
+    header = _chapters(text)["What was run"]
     assert "(jobs 0, 1)" in header and "0123456789 (job 2)" in header
 
     page = paths.html.read_text(encoding="utf-8")
@@ -141,7 +141,7 @@ def test_an_llm_dtype_that_differs_is_flagged(sweep: Path) -> None:
     assert "LLM dtype: bfloat16 (job 2); float32 (job 3)" in warning
     # the moth row beside them in Table 5 has no LLM: that is no difference
     assert "LLM model" not in warning
-    header = text.split("## ")[0]  # the LLM line says the dtype each ran in
+    header = _chapters(text)["What was run"]  # the LLM line says the dtype each ran in
     assert "mode threshold), bfloat16" in header and "mode threshold), float32" in header
 
 
@@ -151,18 +151,18 @@ def test_folders_without_provenance_still_report(sweep: Path) -> None:
     (sweep / "1" / "provenance.json").unlink()
     text = build_report(sweep, maps=False).md.read_text(encoding="utf-8")
     tables = md_tables(text)
-    assert next(r for r in section(tables, 5) if r["row"] == "Moth")["made with"] == \
-        "not recorded"
+    moth = next(r for r in section(tables, 5) if r["row"] == "Moth-inspired method")
+    assert moth["made with"] == "not recorded"
     assert {r["job"]: r["oslkit"] for r in tables["Provenance"]}["1"] == "not recorded"
     (warning,) = _warnings(_table_chapter(_chapters(text), 5))
     assert warning.startswith("What made job 1 is not recorded (no provenance.json)")
-    assert "not recorded for job 1 (no provenance.json)" in text.split("## ")[0]
+    assert "not recorded for job 1 (no provenance.json)" in _chapters(text)["What was run"]
 
     for job in ("0", "2"):
         (sweep / job / "provenance.json").unlink()
     (sweep / "provenance.json").unlink()
     text = build_report(sweep, maps=False).md.read_text(encoding="utf-8")
-    header = text.split("## ")[0]
+    header = _chapters(text)["What was run"]
     assert "what made the runs is not recorded" in header and "sweep started by" not in header
     assert {r["oslkit"] for r in md_tables(text)["Provenance"]} == {"not recorded"}
     assert not any(_warnings(c) for c in _chapters(text).values())  # nothing to compare

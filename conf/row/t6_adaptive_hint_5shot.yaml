@@ -1,0 +1,19 @@
+# @package _global_
+# The seed paper's Table 6 (the real-world arena; here its simulated twin), row "Adaptive-Hint, 5-shot":
+# +experiment=arena_adaptive_hint retriever.k=5,
+# the paper's five runs: one from each of the five fixed starts.
+defaults:
+  - /experiment: arena_adaptive_hint
+  - _self_
+
+row:
+  paper: "pkg://oslkit.seed_paper"
+  id: t6_adaptive_hint_5shot
+  table: 6
+  kind: llm
+  label: Adaptive-Hint, 5-shot
+  starts: 5
+episode:
+  trials: 5
+retriever:
+  k: 5
