@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from typing import Callable, Iterator, Mapping, Sequence
 import pytest
 
 from oslkit import hookimpl
+from testenv import cli_env, data_rows  # noqa: F401  (also imported by test modules)
 
 
 @pytest.fixture(autouse=True)
@@ -63,14 +63,6 @@ def make_session(cache_dir: Path) -> Iterator[Callable[..., object]]:
     yield _make
     for session in sessions:
         session.close()
-
-
-def cli_env(cache_dir: Path) -> dict[str, str]:
-    """The environment of a CLI subprocess: UTF-8 output, the test cache, no colour codes."""
-    env = dict(os.environ)
-    env.update(PYTHONIOENCODING="utf-8", OSLKIT_CACHE_DIR=str(cache_dir), NO_COLOR="1",
-               PYTHONUNBUFFERED="1")
-    return env
 
 
 @pytest.fixture
@@ -155,14 +147,6 @@ class FakePlugin:
 @pytest.fixture
 def fake_plugin() -> type[FakePlugin]:
     return FakePlugin
-
-
-def data_rows(path: Path) -> list[dict[str, str]]:
-    """The rows of a CSV file, as dicts keyed by its header."""
-    import csv
-
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 @pytest.fixture

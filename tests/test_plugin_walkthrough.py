@@ -32,7 +32,7 @@ from typing import Any
 import pytest
 import yaml
 
-from conftest import cli_env, data_rows
+from testenv import cli_env, data_rows
 
 try:
     import tomllib

@@ -72,8 +72,9 @@ def test_the_flipped_map_is_refused(make_session, tmp_path):
 def test_an_encoder_without_texts_is_refused(make_session, tmp_path):
     overrides = [o for o in SHORT if o != "encoder=scenario"]
     session = make_session(*overrides, f"task.path={tmp_path / 'mem'}", "task.embedder=hashing")
-    with pytest.raises(ConfigError, match="add encoder=scenario"):
+    with pytest.raises(ConfigError, match="set encoder=scenario"):
         run_task(session)
+    assert not (tmp_path / "mem").exists()  # refused before an empty memory was made
 
 
 def test_an_existing_collection_needs_append_or_overwrite(make_session, tmp_path):
