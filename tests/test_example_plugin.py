@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from oslkit import hookimpl
+from testenv import pip_install_offline
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "oslkit-example"
@@ -31,44 +32,14 @@ TIMEOUT_S = 180
 QUIET = ["output.plot=false", "output.progress=false"]
 
 
-# Exits non-zero, saying why, when this environment cannot build a wheel without the network.
-_CAN_BUILD = """
-import importlib.util, sys
-if importlib.util.find_spec("setuptools") is None:
-    sys.exit(print("setuptools is not importable") or 1)
-import setuptools.command
-if (importlib.util.find_spec("setuptools.command.bdist_wheel") is None
-        and importlib.util.find_spec("wheel") is None):
-    sys.exit(print("setuptools is older than 70.1 and the 'wheel' package is missing") or 1)
-# last: looking pip up switches off setuptools' distutils shim
-if importlib.util.find_spec("pip") is None:
-    sys.exit(print("pip is not installed") or 1)
-"""
-
-
 def _tail(text: str, n: int = 3000) -> str:
     return text[-n:] if len(text) > n else text
 
 
 def _pip_install(source: Path, target: Path, cwd: Path) -> None:
-    """pip-install the distribution in ``source`` into the folder ``target`` (offline, no
-    dependencies); skips the test where this environment cannot build a wheel offline.
-
-    Nothing is installed into the test environment itself: the distribution lives in
-    ``target`` (a temporary folder, removed with it) and is seen only by the subprocesses given
-    it on PYTHONPATH, so it cannot leak into other tests."""
-    # Probe in a subprocess: importing setuptools here would patch distutils in the test process.
-    probe = subprocess.run([sys.executable, "-c", _CAN_BUILD], capture_output=True, text=True,
-                           timeout=TIMEOUT_S)
-    if probe.returncode != 0:
-        pytest.skip("pip cannot build the example offline without build isolation: "
-                    + (probe.stdout.strip() or probe.stderr.strip()[-300:]))
-    cmd = [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
-           "--no-index", "--disable-pip-version-check", "--no-input", "--quiet",
-           "--target", str(target), str(source)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=cwd)
-    assert proc.returncode == 0, (f"pip could not install {source.name} (exit {proc.returncode}):"
-                                  f"\n{_tail(proc.stdout)}\n{_tail(proc.stderr)}")
+    """pip-install the distribution in ``source`` into the folder ``target`` (see
+    :func:`testenv.pip_install_offline`)."""
+    pip_install_offline([source], target, cwd)
 
 
 def _already_installed() -> Path | None:

@@ -32,7 +32,7 @@ from typing import Any
 import pytest
 import yaml
 
-from testenv import cli_env, data_rows
+from testenv import cli_env, data_rows, pip_install_offline
 
 try:
     import tomllib
@@ -45,22 +45,6 @@ TIMEOUT_S = 180
 
 #: appended to every documented run: quiet, and no figure to draw (the run stays short)
 QUIET = ["output.plot=false", "output.progress=false"]
-
-# Exits non-zero, saying why, when this environment cannot build a wheel without the network
-# (the same probe as tests/test_example_plugin.py's).
-_CAN_BUILD = """
-import importlib.util, sys
-if importlib.util.find_spec("setuptools") is None:
-    sys.exit(print("setuptools is not importable") or 1)
-import setuptools.command
-if (importlib.util.find_spec("setuptools.command.bdist_wheel") is None
-        and importlib.util.find_spec("wheel") is None):
-    sys.exit(print("setuptools is older than 70.1 and the 'wheel' package is missing") or 1)
-# last: looking pip up switches off setuptools' distutils shim
-if importlib.util.find_spec("pip") is None:
-    sys.exit(print("pip is not installed") or 1)
-"""
-
 
 # ------------------------------------------------------------------------ reading the README
 def section_text(readme: str | None = None) -> str:
@@ -205,11 +189,6 @@ def walkthrough(tmp_path_factory: pytest.TempPathFactory) -> Walkthrough:
     run there — offline, without dependencies or build isolation (oslkit and setuptools are the
     test environment's), into a target folder instead of the environment itself, so nothing
     leaks into other tests. Skips where this environment cannot build a wheel offline."""
-    probe = subprocess.run([sys.executable, "-c", _CAN_BUILD], capture_output=True, text=True,
-                           timeout=TIMEOUT_S)  # in a subprocess: setuptools patches distutils
-    if probe.returncode != 0:
-        pytest.skip("pip cannot build the walkthrough offline without build isolation: "
-                    + (probe.stdout.strip() or probe.stderr.strip()[-300:]))
     base = tmp_path_factory.mktemp("walkthrough")
     for path, text in FILES.items():
         (base / path).parent.mkdir(parents=True, exist_ok=True)
@@ -222,12 +201,7 @@ def walkthrough(tmp_path_factory: pytest.TempPathFactory) -> Walkthrough:
     dist = distribution()
     assert [s.resolve() for s in sources] == [(base / dist.root).resolve()], (
         f"'{shlex.join(argv)}' does not install the documented distribution {dist.root}/")
-    proc = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation",
-         "--no-index", "--disable-pip-version-check", "--no-input", "--quiet",
-         "--target", str(target), *map(str, sources)],
-        capture_output=True, text=True, timeout=TIMEOUT_S, cwd=base)
-    _ok(proc, shlex.join(argv))
+    pip_install_offline(sources, target, base)
     info = target / f"{dist.name.replace('-', '_')}-{dist.version}.dist-info"
     assert info.is_dir(), f"pip installed no {info.name}: {sorted(target.iterdir())}"
     return Walkthrough(base=base, target=target)
