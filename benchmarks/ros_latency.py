@@ -42,10 +42,26 @@ counted; how late each step started against the platform's schedule is reported 
 figures are printed as a table and written as JSON (``--out``). This is a benchmark, not a
 test: a loaded machine moves the tail. docs/ros.md (Latency) has measured figures.
 
+**Veto → zero Twist** (``--measure veto``; issue 20: a geofence stop that reached the base
+168 ms late on a busy machine): how long after a veto ends a trial does the base receive its
+zero Twist? Per ROS version (``--veto-ros 1,2``, those installed), a subprocess of its own
+(``--role veto``; a process runs one ROS) with its own simulated base, frames node and a ROS 1
+master or a ROS 2 domain on localhost, runs the ``evaluate`` task — the recorders, the progress
+and the run's log as a run has them — over ``+setup=turtlebot3``'s components on ``/clock`` at
+``--clock`` (20) × wall time, as the end-to-end tests do. A veto of the benchmark's own
+(:class:`TimedVeto`: the geofence's exception, on a schedule) ends every trial at step
+``--veto-step`` (300: a 30 s trial, whose bookkeeping the loop does before its own stop) and
+notes the wall time; the base notes when each Twist arrives (wall time). The figure is the time
+from the veto to the first zero Twist after it, where the robot was moving. ``--load`` (the CPU
+count) processes that burn a core each run meanwhile, started and stopped by the benchmark.
+``--veto-compare both`` measures the actuator as it is (the veto path's stop) and, in the same
+run, with its observer hooks taken off (``--baseline``: the loop's stop, as before issue 20).
+
 Usage::
 
-    python benchmarks/ros_latency.py                         # both modes, 600 steps each
-    python benchmarks/ros_latency.py --frames locked --steps 1200 --out latency.json
+    python benchmarks/ros_latency.py                         # both, command: 600 steps a mode
+    python benchmarks/ros_latency.py --measure command --frames locked --steps 1200
+    python benchmarks/ros_latency.py --measure veto --veto-trials 60   # ROS 1 and 2, loaded
 """
 
 from __future__ import annotations
@@ -54,6 +70,7 @@ import argparse
 import json
 import os
 import platform as host
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -72,17 +89,29 @@ TARGET_P99_MS = 20.0
 
 
 # ---------------------------------------------------------------------------- the robot side
-def frames_role() -> None:
+def robot_transport(ros: int, node_name: str, sim: bool = False) -> Any:
+    """A connected transport of the robot side's nodes on ROS ``ros`` (the master or the
+    domain and discovery range from the environment), on the wall clock or (``sim``) on
+    ``/clock`` (ROS 1: as the master's ``/use_sim_time``, which the base sets)."""
+    from oslkit_plugins.turtlebot3.ros import (Ros1Settings, Ros1Transport, Ros2Settings,
+                                               Ros2Transport)
+
+    by = "the latency benchmark's frames"
+    transport = (Ros2Transport(Ros2Settings(node_name=node_name, use_sim_time=sim), by=by)
+                 if ros == 2 else
+                 Ros1Transport(Ros1Settings(node_name=node_name, use_sim_time=sim or None),
+                               by=by))
+    transport.connect()
+    return transport
+
+
+def frames_role(ros: int = 1, sim: bool = False) -> None:
     """``--role frames``: publish gas and wind frames when told (stdin), or at a rate.
 
     stdin: ``at T`` publishes one gas and one wind frame at wall time T; ``free HZ`` publishes
-    at HZ on this process's own clock until ``stop``. stdout: ``READY``.
+    at HZ of wall time until ``stop``. stdout: ``READY``. ``sim``: stamped on ``/clock``.
     """
-    from oslkit_plugins.turtlebot3.ros import Ros1Settings, Ros1Transport
-
-    transport = Ros1Transport(Ros1Settings(node_name="oslkit_bench_robot", use_sim_time=False),
-                              by="the latency benchmark's frames")
-    transport.connect()
+    transport = robot_transport(ros, "oslkit_bench_robot", sim)
     Vector3Stamped = transport.message("geometry_msgs/Vector3Stamped")
     gas = transport.publisher(GAS_TOPIC, Vector3Stamped, queue_size=10)
     wind = transport.publisher(WIND_TOPIC, Vector3Stamped, queue_size=10)
@@ -381,11 +410,304 @@ def table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------------- veto → zero Twist
+#: the veto → zero Twist target (issue 20): p99 under load, wall time
+VETO_TARGET_P99_MS = 20.0
+
+
+class TimedVeto:
+    """A veto of the benchmark's own (a plugin of the session's manager): at step ``step`` of
+    every trial it raises what the geofence raises (:class:`~oslkit.errors.TrialAborted`,
+    ``out_of_bounds``), noting the wall time just before. The geofence's own trigger depends on
+    where the policy heads; this one fires on a schedule, through the same path."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+        self.times: list[float] = []
+
+    @hookimpl
+    def override_command(self, observation: Any, command: Any) -> None:
+        from oslkit.errors import TrialAborted
+        from oslkit.types import Outcome
+
+        if observation.step != self.step:
+            return None
+        self.times.append(time.time())
+        raise TrialAborted("geofence (the latency benchmark's): stopped",
+                           outcome=Outcome.OUT_OF_BOUNDS)
+
+
+def baseline_actuator() -> None:
+    """``--baseline``: the ``turtlebot3`` actuator without its observer hooks, as before issue
+    20 — the robot is stopped by the loop after the trial's bookkeeping and every
+    ``on_episode_end`` observer (the recorders), not on the veto's path. For a comparison in
+    the same run only."""
+    from oslkit_plugins.turtlebot3.ros_actuator import Turtlebot3Actuator
+
+    for name in ("override_command", "on_episode_start", "on_episode_end"):
+        if name in vars(Turtlebot3Actuator):
+            setattr(Turtlebot3Actuator, name, None)
+
+
+def record_stops(sent: list[float]) -> None:
+    """Note (wall time) each return of the actuator's ``stop_robots``: its zero Twists handed to
+    the middleware (ROS 1: written to the socket, where it waits for that), which is oslkit's
+    part of the way to the base; the rest is the middleware's and the base's."""
+    from oslkit_plugins.turtlebot3.ros_actuator import Turtlebot3Actuator
+
+    original = Turtlebot3Actuator.stop_robots
+
+    def timed(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            sent.append(time.time())
+
+    Turtlebot3Actuator.stop_robots = timed  # type: ignore[method-assign]
+
+
+def veto_overrides(args: argparse.Namespace, run_dir: Path) -> list[str]:
+    """The session of ``--role veto``: ``+setup=turtlebot3``'s components (ROS ``args.ros``,
+    ``mq3_ros``/``windsonic_ros``, ``turtlebot3``) on a large map, on ``/clock`` at
+    ``--clock`` × wall time (0: the wall clock)."""
+    ros = (["platform=ros2", f"platform.ros_domain_id={os.environ['ROS_DOMAIN_ID']}",
+            "platform.localhost_only=true"] if args.ros == 2 else
+           ["platform=ros1", f"platform.master_uri={os.environ['ROS_MASTER_URI']}",
+            "platform.ros_ip=127.0.0.1"])
+    rate = max(1.0, args.clock_rate)
+    # every age limit is on the ROS clock: at 20x the defaults (0.5 s) are 25 ms of wall time,
+    # which a busy machine's hiccup trips (the end-to-end tests scale them the same way); the
+    # command timeout so too, else the watchdog's own zero would stand in for the veto's
+    lag_s = 0.5 * rate
+    return [
+        f"cache_dir={run_dir / 'cache'}", "output.progress=false", "output.plot=false",
+        *ros, f"platform.use_sim_time={'true' if args.clock_rate else 'false'}",
+        "platform.node_name=oslkit_bench",
+        f"actuator.odom_max_age_s={lag_s:g}", f"actuator.command_timeout_s={lag_s:g}",
+        f"sensors.chemical.max_age_s={lag_s:g}", f"sensors.anemometer.max_age_s={3 * lag_s:g}",
+        "world=map", "plume_source=none", "world.x_min=-5000", "world.x_max=5000",
+        "world.y_min=-5000", "world.y_max=5000", "world.source_x=4500", "world.source_y=4500",
+        "sensor@sensors.chemical=mq3_ros", "sensor@sensors.anemometer=windsonic_ros",
+        "sensors.anemometer.remove_robot_motion=false",
+        # DDS discovery may take seconds on a loaded machine
+        "sensors.chemical.first_frame_timeout_s=30", "sensors.anemometer.first_frame_timeout_s=30",
+        "actuator=turtlebot3", "actuator.connect_timeout_s=30",
+        f"policy={args.policy}", f"dt_s={args.dt_s}",
+        f"episode.trials={args.veto_trials}", "episode.batch_size=1",
+        f"episode.time_limit_s={(args.veto_step + 5) * args.dt_s}",
+        "episode.start.mode=fixed", "episode.start.positions=[[0,0]]",
+        *args.override,
+    ]
+
+
+def run_logging(run_dir: Path) -> None:
+    """The handlers a Hydra run has (the console and the run's ``oslkit.log``, at INFO), so that
+    the loop's logging costs what it costs in a run; the console is stderr here (stdout carries
+    the result)."""
+    import logging
+
+    fmt = logging.Formatter("[%(asctime)s][%(name)s][%(levelname)s] - %(message)s")
+    root = logging.getLogger()
+    for handler in (logging.StreamHandler(sys.stderr),
+                    logging.FileHandler(run_dir / "oslkit.log", encoding="utf-8")):
+        handler.setFormatter(fmt)
+        root.addHandler(handler)
+    root.setLevel(logging.INFO)
+
+
+def veto_role(args: argparse.Namespace) -> None:
+    """``--role veto``: one ROS (``--ros``), its own simulated base and frames node, and the
+    ``evaluate`` task over a Session whose every trial the :class:`TimedVeto` ends; stdout: one
+    JSON line, each veto's wall time, the Twists the base received (wall time, v, w) and when
+    each stop handed its zero Twists over (:func:`record_stops`)."""
+    from oslkit import Session, compose
+    from oslkit_plugins.evaluate import EvaluateConfig, EvaluateTask
+
+    if args.baseline:
+        baseline_actuator()
+    sent: list[float] = []
+    record_stops(sent)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    run_dir = Path(tempfile.mkdtemp(prefix="oslkit-bench-veto-"))
+    run_logging(run_dir)
+    sim = ["--clock", f"{args.clock_rate:g}"]  # 0: the wall clock
+    # the base first: on ROS 1 it sets the master's /use_sim_time, which the frames node reads
+    nodes = [Node([sys.executable, str(SIM_TURTLEBOT), "--ros", str(args.ros), *sim], env,
+                  "the simulated base"),
+             Node([sys.executable, str(Path(__file__).resolve()), "--role", "frames", "--ros",
+                   str(args.ros), *sim], env, "the frames node")]
+    base, frames = nodes
+    veto = TimedVeto(args.veto_step)
+    try:
+        # the sensors' rate on the ROS clock (dt_s), in frames per second of wall time
+        frames.send(f"free {max(1.0, args.clock_rate) / args.dt_s:g}")
+        with Session(compose(veto_overrides(args, run_dir)), run_dir=run_dir) as session:
+            session.pm.register(veto)
+            EvaluateTask(EvaluateConfig()).run(session)
+        frames.send("stop")
+        time.sleep(0.5)  # the last Twists' lines
+    finally:
+        for node in reversed(nodes):
+            node.stop()
+        shutil.rmtree(run_dir, ignore_errors=True)
+    # on /clock the base's "t" is sim time: its arrival on the wall clock is "wall"
+    twists = [(t.get("wall", t["t"]), t["v"], t["w"]) for t in base.snapshot() if "v" in t]
+    print(json.dumps({"vetoes": veto.times, "twists": twists, "sent": sent}), flush=True)
+
+
+def veto_latencies(vetoes: list[float], twists: list[tuple[float, float, float]],
+                   sent: list[float]) -> tuple[list[float], list[float]]:
+    """Per veto where the robot was moving (its last Twist before the veto was not zero), the
+    wall time from the veto to the first zero Twist that reached the base after it, and to the
+    first stop that handed one over after it (``sent``)."""
+    import bisect
+
+    twists = sorted(twists)
+    times = [t for t, _, _ in twists]
+    sent = sorted(sent)
+    at_base, handed = [], []
+    for t_veto in vetoes:
+        i = bisect.bisect_right(times, t_veto)
+        if i == 0 or (twists[i - 1][1] == 0.0 and twists[i - 1][2] == 0.0):
+            continue  # standing: a zero Twist would say nothing
+        zero = next((t for t, v, w in twists[i:] if v == 0.0 and w == 0.0), None)
+        if zero is None:
+            continue
+        at_base.append(zero - t_veto)
+        k = bisect.bisect_right(sent, t_veto)
+        if k < len(sent):
+            handed.append(sent[k] - t_veto)
+    return at_base, handed
+
+
+class CpuLoad:
+    """``n`` processes that burn a core each (a busy machine), started and stopped by us."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self) -> "CpuLoad":
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                                               stdin=subprocess.DEVNULL))
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for proc in self.procs:
+            proc.terminate()
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        self.procs = []
+
+
+def ros_available(ros: int) -> str | None:
+    """Why ROS ``ros`` cannot be measured here, or None."""
+    import importlib.util
+    import shutil as sh
+
+    if ros == 2:
+        return None if importlib.util.find_spec("rclpy") else "rclpy is not installed"
+    return None if sh.which("rosmaster") else "ROS 1 (rosmaster) is not installed"
+
+
+def ros_env(ros: int, folder: Path) -> tuple[dict[str, str], Any]:
+    """The environment of one ROS's processes (and the master we started, or None): ROS 1: a
+    rosmaster of its own on 127.0.0.1; ROS 2: a random domain, discovery on localhost."""
+    import random
+
+    if ros == 1:
+        from oslkit_plugins.turtlebot3.ros.master import LocalMaster
+
+        master = LocalMaster().start()
+        return dict(master.env(), ROS_IP="127.0.0.1", ROS_HOSTNAME="127.0.0.1"), master
+    from oslkit_plugins.turtlebot3.ros.ros2 import discovery_environment
+
+    env = dict(os.environ)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.update(discovery_environment(True, env), ROS_DOMAIN_ID=str(random.randint(102, 200)),
+               ROS_LOG_DIR=str(folder / "ros-log"), ROS_HOME=str(folder / "ros-home"))
+    return env, None
+
+
+def measure_veto(args: argparse.Namespace, ros: int, baseline: bool) -> dict[str, Any]:
+    """One ``--role veto`` run on ROS ``ros`` under ``--load`` burning processes."""
+    what = "the loop's stop (before issue 20)" if baseline else "the veto path's stop"
+    print(f"measuring: veto → zero Twist on ROS {ros}, {what}, {args.veto_trials} trials, "
+          f"{args.load} CPU-burning process(es) …", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory(prefix="oslkit-bench-ros-") as folder:
+        env, master = ros_env(ros, Path(folder))
+        env.update(PYTHONUNBUFFERED="1", LITELLM_LOCAL_MODEL_COST_MAP="True")
+        argv = [sys.executable, str(Path(__file__).resolve()), "--role", "veto", "--ros",
+                str(ros), "--veto-trials", str(args.veto_trials), "--veto-step",
+                str(args.veto_step), "--dt-s", str(args.dt_s), "--policy", args.policy,
+                "--clock", f"{args.clock_rate:g}",
+                *(["--baseline"] if baseline else []), *args.override]
+        log_path = Path(folder) / "veto.log"
+        try:
+            with CpuLoad(args.load), open(log_path, "w") as log_file:
+                proc = subprocess.run(argv, env=env, stdout=subprocess.PIPE, stderr=log_file,
+                                      stdin=subprocess.DEVNULL, text=True, timeout=1800)
+        finally:
+            if master is not None:
+                master.stop()
+        if proc.returncode != 0 or not proc.stdout.strip():
+            raise RuntimeError(f"the veto run on ROS {ros} failed ({proc.returncode}): "
+                               f"{log_path.read_text(errors='replace')[-3000:]}")
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    at_base, handed = veto_latencies(data["vetoes"], [tuple(t) for t in data["twists"]],
+                                     data.get("sent", []))
+    return {"ros": ros, "baseline": baseline, "load": args.load, "vetoes": len(data["vetoes"]),
+            "figures": percentiles(at_base), "handed_over": percentiles(handed)}
+
+
+def veto_table(results: list[dict[str, Any]]) -> str:
+    """The veto figures, and each ROS's baseline over fixed ratio where both were measured."""
+    lines = [f"{'veto → zero Twist, ms':<44}{'':>5}{'at the base':^32}{'handed over':^16}",
+             f"{'':<44}{'n':>5}{'p50':>8}{'p99':>8}{'max':>8}{'mean':>8}{'p50':>8}{'p99':>8}"]
+    for r in results:
+        f, h = r["figures"], r.get("handed_over", {})
+        label = (f"ROS {r['ros']}, load {r['load']}: "
+                 + ("the loop's stop (before)" if r["baseline"] else "the veto path (now)"))
+        if f.get("n"):
+            lines.append(f"{label:<44}{f['n']:>5}{f['p50_ms']:>8.2f}{f['p99_ms']:>8.2f}"
+                         f"{f['max_ms']:>8.2f}{f['mean_ms']:>8.2f}"
+                         + (f"{h['p50_ms']:>8.2f}{h['p99_ms']:>8.2f}" if h.get("n") else ""))
+    for ros in sorted({r["ros"] for r in results}):
+        pair = {r["baseline"]: r["figures"] for r in results if r["ros"] == ros}
+        before, now = pair.get(True, {}), pair.get(False, {})
+        if before.get("n") and now.get("n"):
+            lines.append(f"ROS {ros}: before / now = p50 "
+                         f"{before['p50_ms'] / now['p50_ms']:.1f}x, p99 "
+                         f"{before['p99_ms'] / now['p99_ms']:.1f}x")
+    return "\n".join(lines)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--role", choices=("bench", "frames"), default="bench",
+    p.add_argument("--role", choices=("bench", "frames", "veto"), default="bench",
                    help=argparse.SUPPRESS)
+    p.add_argument("--ros", type=int, choices=(1, 2), default=1, help=argparse.SUPPRESS)
+    p.add_argument("--baseline", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--measure", choices=("command", "veto", "all"), default="all",
+                   help="command latency (ROS 1), veto → zero Twist latency (ROS 1 and 2), or both")
+    p.add_argument("--veto-ros", default="1,2",
+                   help="veto: the ROS versions to measure (those installed)")
+    p.add_argument("--veto-trials", type=int, default=100, help="veto: trials (one veto each)")
+    p.add_argument("--veto-step", type=int, default=300,
+                   help="veto: the step of each trial that the veto ends it at")
+    p.add_argument("--veto-compare", choices=("now", "before", "both"), default="both",
+                   help="veto: the veto path's stop (now), the loop's (before issue 20), or both")
+    p.add_argument("--clock", dest="clock_rate", type=float, default=20.0,
+                   help="veto: run on /clock at this many times wall time, as the end-to-end "
+                        "tests do (0: the wall clock)")
+    p.add_argument("--load", type=int, default=os.cpu_count() or 1,
+                   help="veto: CPU-burning processes running while it measures (0: none)")
     p.add_argument("--frames", choices=("locked", "free", "both"), default="both",
                    help="when frames are published: just before each step is due, or at 10 Hz")
     p.add_argument("--steps", type=int, default=600, help="steps measured per mode")
@@ -405,15 +727,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    if args.role == "frames":
-        frames_role()
-        return 0
+def measure_commands(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The command latency over ROS 1 in this process (``--frames``' modes)."""
     from oslkit_plugins.turtlebot3.ros.master import LocalMaster
 
-    if args.nice:
-        os.nice(args.nice)  # the master and the nodes started below inherit it
     master = None if args.master_uri else LocalMaster().start()
     uri = args.master_uri or master.uri
     env = master.env() if master else dict(os.environ, ROS_MASTER_URI=uri)
@@ -425,8 +742,8 @@ def main(argv: list[str] | None = None) -> int:
     nodes: list[Node] = []
     results = []
     try:
-        nodes.append(Node([sys.executable, str(Path(__file__).resolve()), "--role", "frames"],
-                          env, "the frames node"))
+        nodes.append(Node([sys.executable, str(Path(__file__).resolve()), "--role", "frames",
+                           "--clock", "0"], env, "the frames node"))
         nodes.append(Node([sys.executable, str(SIM_TURTLEBOT)], env, "the simulated base"))
         frames, base = nodes
         modes = ["locked", "free"] if args.frames == "both" else [args.frames]
@@ -438,22 +755,68 @@ def main(argv: list[str] | None = None) -> int:
             node.stop()
         if master:
             master.stop()
+    return results
+
+
+def measure_vetoes(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The veto → zero Twist latency on each ROS asked for and installed."""
+    results = []
+    compare = {"now": [False], "before": [True], "both": [True, False]}[args.veto_compare]
+    for ros in (int(v) for v in args.veto_ros.split(",") if v.strip()):
+        missing = ros_available(ros)
+        if missing:
+            print(f"veto on ROS {ros}: skipped, {missing}", file=sys.stderr)
+            continue
+        for baseline in compare:
+            results.append(measure_veto(args, ros, baseline))
+    return results
+
+
+def header(args: argparse.Namespace) -> str:
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    print(f"# ROS 1 command latency: policy={args.policy}, dt_s={args.dt_s:g}, "
-          f"{host.python_implementation()} {host.python_version()}, {os.cpu_count()} CPUs"
-          + (f", load average {load[0]:.2f}" if load else "")
-          + (f", nice {args.nice:+d}" if args.nice else ""))
-    for result in results:
-        print()
-        print(table(result))
-    worst = max(r["figures"]["command_latency"].get("p99_ms", float("inf")) for r in results)
-    print(f"\ncommand latency p99 (worst mode): {worst:.2f} ms; target < {TARGET_P99_MS:g} ms: "
-          f"{'met' if worst < TARGET_P99_MS else 'MISSED'}")
+    return (f"{host.python_implementation()} {host.python_version()}, {os.cpu_count()} CPUs"
+            + (f", load average {load[0]:.2f}" if load else "")
+            + (f", nice {args.nice:+d}" if args.nice else ""))
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.role == "frames":
+        frames_role(args.ros, bool(args.clock_rate))
+        return 0
+    if args.role == "veto":
+        veto_role(args)
+        return 0
+    if args.nice:
+        os.nice(args.nice)  # the master and the nodes started below inherit it
+    commands = measure_commands(args) if args.measure in ("command", "all") else []
+    vetoes = measure_vetoes(args) if args.measure in ("veto", "all") else []
+    if commands:
+        print(f"# ROS 1 command latency: policy={args.policy}, dt_s={args.dt_s:g}, "
+              + header(args))
+        for result in commands:
+            print()
+            print(table(result))
+        worst = max(r["figures"]["command_latency"].get("p99_ms", float("inf"))
+                    for r in commands)
+        print(f"\ncommand latency p99 (worst mode): {worst:.2f} ms; target < "
+              f"{TARGET_P99_MS:g} ms: {'met' if worst < TARGET_P99_MS else 'MISSED'}")
+    if vetoes:
+        print(f"\n# veto → zero Twist: policy={args.policy}, dt_s={args.dt_s:g}, veto at step "
+              f"{args.veto_step} of each trial, {args.load} CPU-burning process(es), "
+              + header(args))
+        print(veto_table(vetoes))
+        now = [r["figures"].get("p99_ms", float("inf")) for r in vetoes if not r["baseline"]]
+        if now:
+            print(f"veto → zero Twist p99 (worst ROS): {max(now):.2f} ms; target <= "
+                  f"{VETO_TARGET_P99_MS:g} ms: "
+                  f"{'met' if max(now) <= VETO_TARGET_P99_MS else 'MISSED'}")
     args.out.write_text(json.dumps({
         "benchmark": "ros_latency", "policy": args.policy, "dt_s": args.dt_s, "nice": args.nice,
         "python": host.python_version(), "cpus": os.cpu_count(),
-        "load_average": list(load) if load else None, "target_p99_ms": TARGET_P99_MS,
-        "results": results}, indent=2) + "\n")
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "target_p99_ms": TARGET_P99_MS, "results": commands,
+        "veto_target_p99_ms": VETO_TARGET_P99_MS, "veto_results": vetoes}, indent=2) + "\n")
     print(f"wrote {args.out}")
     return 0
 

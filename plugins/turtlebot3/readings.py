@@ -219,8 +219,11 @@ class LatestReadingSensor(Sensor):
         frames, self.frames = self.frames, None
         if frames is not None:
             frames.close()
-            log.info("%s on %s: %d frames recorded in %s", self.device, self.where,
-                     frames.rows_written, frames.path)
+            # none recorded: a run that failed before its first frame (no sensor node) ends
+            # with its error line, not with this one after it
+            log.log(logging.INFO if frames.rows_written else logging.DEBUG,
+                    "%s on %s: %d frames recorded in %s", self.device, self.where,
+                    frames.rows_written, frames.path)
         super().close()
 
     def _latest(self, step: Optional[int] = None) -> tuple[Any, float]:

@@ -12,8 +12,9 @@ where the robot stands in the arena; odometry moves after that are rotated and t
 the arena frame from there.
 
 Between trials (:meth:`reset`) the robot gets to the next start: the operator carries it there
-and presses Enter (``prompt``), or it drives there itself (``return_to_start``: the same heading
-controller, then a turn on the spot to the start heading), or it is trusted to stand there.
+and presses Enter (``prompt``), or it drives there itself (``return_to_start``: a turn on the
+spot to face the start, the straight line to it with the same heading controller, then a turn
+on the spot to the start heading), or it is trusted to stand there.
 
 Safety: a watchdog thread publishes a zero Twist at once when odometry is older than
 ``odom_max_age_s`` (the next :meth:`apply` then raises :class:`OdometryStaleError`, a
@@ -24,6 +25,12 @@ loop is busy, or the episode ended; the base would keep its last velocity) — u
 loop waits for a slow decision. A zero Twist is also sent after each reset, when :meth:`apply`
 fails (any exception, Ctrl-C included), and on :meth:`close`. With ``operator_keys`` the
 operator's ``a`` Enter aborts the trial and ``q`` Enter stops the run (:mod:`.operator`).
+
+A veto that ends trials (the geofence's :class:`~oslkit.errors.TrialAborted`) stops their robots
+on its own path, before the loop hears of it: the actuator wraps the ``override_command`` hook
+(a session registers a component with hook implementations as an observer of its run); and an
+episode that ends otherwise (success, timeout) stops its robot first thing in
+``on_episode_end``, ahead of the recorders.
 """
 
 from __future__ import annotations
@@ -34,10 +41,11 @@ import threading
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Iterator, Sequence
 
 import numpy as np
 
+from oslkit import hookimpl
 from oslkit.errors import ConfigError, ServiceError, TrialAborted
 from oslkit.interfaces import Actuator
 from oslkit.types import Command, RobotState
@@ -52,6 +60,12 @@ log = logging.getLogger(__name__)
 
 #: how long :meth:`Turtlebot3Actuator.close` waits for its final zero Twist to leave
 FLUSH_TIMEOUT_S = 1.0
+#: how long a stop waits for its zero Twist to leave. ROS 1's publisher hands each message to a
+#: thread of its own through a one-message queue (``queue_size=1``): a thread that waits for
+#: the interpreter while the loop computes, so that the next command published within those
+#: milliseconds (the next trial's first step) would take the zero's place, and the base
+#: never sees it — on a busy machine the benchmark saw the stop delayed by seconds so
+STOP_FLUSH_S = 0.05
 
 POSE_TYPES = ("nav_msgs/Odometry", "geometry_msgs/PoseStamped",
               "geometry_msgs/PoseWithCovarianceStamped")
@@ -95,9 +109,10 @@ class Turtlebot3Config:
             bounds ``hold``.
         prompt: ask the operator (standard input) to put the robot at each start and press
             Enter; false trusts that it stands there.
-        return_to_start: drive to each start after the first (at ``return_speed_mps``, within
-            ``return_tolerance_m`` and ``return_heading_tolerance_deg``, in at most
-            ``return_timeout_s``) instead of asking.
+        return_to_start: drive to each start after the first (turn on the spot to face it,
+            then drive at ``return_speed_mps``; within ``return_tolerance_m`` and
+            ``return_heading_tolerance_deg``, in at most ``return_timeout_s``) instead of
+            asking.
         operator_keys: listen to the operator's keys during trials (``a`` Enter aborts the
             trial, ``q`` Enter stops the run).
         starts: the arena's named starts, ``{name: S1, position: [x, y]}`` (map units), so
@@ -200,6 +215,7 @@ class Turtlebot3Actuator(Actuator):
         self._hold: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._last_hold_t = -math.inf
         self._placed = False  # whether the arena pose is known (a first reset happened)
+        self._rows: dict[int, int] = {}  # trial id → the robot (row of the batch) it runs on
         self._console: Any = None
         self._fault_type: type[TrialAborted] = OdometryStaleError
         # the run's real sensors (built before the actuator): the watchdog stops the robot as
@@ -266,15 +282,71 @@ class Turtlebot3Actuator(Actuator):
         """The session's call on every way out of a run, before the platform disconnects."""
         self.stop_robots()
 
-    def stop_robots(self) -> None:
-        """A zero Twist to every robot, now (harmless when nothing is open)."""
-        if self._pubs and self.transport.connected:
-            n = len(self._pubs)
+    def stop_robots(self, rows: Sequence[int] | None = None) -> None:
+        """A zero Twist to every robot, or to the robots ``rows`` of the batch, now, and a
+        short wait until it has left (:data:`STOP_FLUSH_S`; harmless when nothing is open)."""
+        every = rows is None or set(range(self._batch)) <= set(rows)
+        pubs = self._pubs if every else [self._pubs[int(i)] for i in rows
+                                         if 0 <= int(i) < len(self._pubs)]
+        if pubs and self.transport.connected:
             try:
-                self._publish(np.zeros(n), np.zeros(n))
+                for pub in pubs:
+                    pub.publish(self._Twist())
+                self._flush(pubs)
             except Exception:  # a shut-down transport: the robot side's dead-man takes over
                 log.exception("turtlebot3: could not publish a zero Twist")
-        self._moving = False
+        if every:
+            self._moving = False
+
+    @staticmethod
+    def _flush(pubs: Sequence[Any]) -> None:
+        """Wait (at most :data:`STOP_FLUSH_S` in all) until the zero Twists have left."""
+        for pub in pubs:
+            if not pub.flush(STOP_FLUSH_S):
+                log.debug("turtlebot3: a zero Twist had not left after %g s", STOP_FLUSH_S)
+                return
+
+    def halt(self, rows: Sequence[int] | None = None) -> None:
+        """Stop the robots ``rows`` (None: all) now, under the command lock (no control
+        sub-step of the watchdog's can slip in between): the stop of a trial that ended, on
+        the veto's or the episode's path."""
+        with self._cmd_lock:
+            self.stop_robots(rows)
+
+    # ------------------------------------------------------------------ the loop's hooks
+    # A session registers a component that implements hooks as an observer of its run. These
+    # stop the robots on the veto's and the episode's own path: the loop calls stop() only
+    # after the trial's bookkeeping and every on_episode_end observer (the recorders writing
+    # the trial), and the base drives on with its last Twist until then — 168 ms of wall time
+    # on a busy machine, 27 cm at 20x /clock, past the geofence and the wall (issue 20).
+
+    @hookimpl(wrapper=True)
+    def override_command(self, observation: Any, command: Any) -> Iterator[None]:
+        """Around every veto (the geofence, an e-stop): one that ends trials (raises
+        TrialAborted) has their robots stopped before the exception reaches the loop; any
+        other exception stops them all."""
+        try:
+            return (yield)
+        except TrialAborted as abort:
+            ids = abort.agent_ids
+            self.halt(None if ids is None else [int(i) for i in np.atleast_1d(ids)])
+            raise
+        except BaseException:
+            self.halt()
+            raise
+
+    @hookimpl
+    def on_episode_start(self, trial_ids: Sequence[int], state: Any) -> None:
+        """Which robot runs which trial (results name trials, the publishers robots)."""
+        self._rows = {int(t): i for i, t in enumerate(trial_ids)}
+
+    @hookimpl(tryfirst=True)
+    def on_episode_end(self, results: Sequence[Any]) -> None:
+        """Stop the robots whose trials ended (success, timeout, the map left), ahead of the
+        recorders; the others of a batch drive on."""
+        rows = [self._rows[r.trial] for r in results if r.trial in self._rows]
+        if rows:
+            self.halt(rows)
 
     def _watch(self) -> None:
         """The watchdog: stale pose → stop and flag; no command for a while → stop."""
@@ -384,7 +456,8 @@ class Turtlebot3Actuator(Actuator):
 
     def _go_to(self, goal: np.ndarray, heading: np.ndarray) -> None:
         """Drive every robot of the batch to ``goal`` (n, 2 map units) and turn it to
-        ``heading`` (n,), with the heading controller, at ``return_speed_mps``."""
+        ``heading`` (n,), with the heading controller: a turn on the spot to face the goal,
+        the straight line to it at ``return_speed_mps``, a turn on the spot to ``heading``."""
         self._armed = True  # the watchdog guards the drive too
         try:
             self._approach(goal, heading)
@@ -400,6 +473,7 @@ class Turtlebot3Actuator(Actuator):
         tol_units = c.return_tolerance_m / self.unit_m
         tol_rad = math.radians(c.return_heading_tolerance_deg)
         active = np.ones(len(goal), dtype=bool)
+        facing = np.zeros(len(goal), dtype=bool)  # turned toward the goal: the drive may start
         t = self.platform.now_s()
         deadline = t + c.return_timeout_s
         while True:
@@ -424,9 +498,14 @@ class Turtlebot3Actuator(Actuator):
                     f"({xy[0, 0] * self.unit_m:.2f}, {xy[0, 1] * self.unit_m:.2f}) m on its "
                     f"way to {self._start_label(goal[0], float(heading[0]))}; the robot "
                     f"was stopped: put it back by hand")
+            # turn on the spot to face the goal first, then drive: the arena is a rectangle,
+            # so the straight line between two points inside it stays inside; a drive that
+            # turns as it goes bends outward, and from the margin, where a geofenced trial
+            # ends facing the wall, that bend crosses it
+            facing |= np.abs(err) <= tol_rad
             # slow down on the last stretch: no overshoot at 10 Hz
-            speed = np.where(there, 0.0, np.minimum(c.return_speed_mps,
-                                                    dist * self.unit_m / (2 * self.h)))
+            speed = np.where(there | ~facing, 0.0,
+                             np.minimum(c.return_speed_mps, dist * self.unit_m / (2 * self.h)))
             # slower while the goal is off to the side, on the spot beyond 90°: the path
             # is near the straight line (inside the arena) and cannot orbit the goal
             self._drive(target, speed, active, TurnSpeed.cosine)

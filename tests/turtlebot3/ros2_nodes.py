@@ -27,6 +27,9 @@ driving robot ``NS``; stdin: ``reset X Y HEADING``, ``apply HEADING SPEED [N]`` 
 until an error; a state line each), ``stop``, ``close``; answered by ``{"state": …}`` lines or
 ``{"error": type, "message", "t"}``.
 
+``log``: a transport connected (rcl's logging set up as the platform sets it), then an info
+and a warning through an rclpy logger; ``{"logged": true}``, and it ends at the end of stdin.
+
 ``session OVERRIDES…``: a Session (``platform=ros2`` with ``mq3_ros``/``windsonic_ros`` and the
 given overrides) inside the platform's ``with``; READY once both sensors' subscriptions see a
 publisher; stdin ``wait COUNTS SPEED`` waits until the sensors read those, then prints the
@@ -97,6 +100,22 @@ def context(dt_s: float, **components: Any) -> BuildContext:
 
 
 # ---------------------------------------------------------------------------- modes
+def log_lines() -> None:
+    """rcl's console (this process's stderr) after the transport set its logging up."""
+    import rclpy.logging
+
+    t = transport("log_node")
+    logger = rclpy.logging.get_logger("oslkit_log_test")
+    logger.info("rcl info: chatter")
+    logger.warning("rcl warning: worth seeing")
+    say("READY")
+    say({"logged": True})
+    try:
+        sys.stdin.read()
+    finally:
+        t.shutdown()
+
+
 def echo() -> None:
     t = transport("echo_node")
     Odometry = t.message("nav_msgs/Odometry")
@@ -331,5 +350,7 @@ if __name__ == "__main__":
         actuator(args[0], json.loads(args[1]))
     elif mode == "session":
         session(args)
+    elif mode == "log":
+        log_lines()
     else:
         raise SystemExit(f"unknown mode {mode!r}")

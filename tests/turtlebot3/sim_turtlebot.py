@@ -11,7 +11,8 @@ ROS 2: this node's ``use_sim_time`` parameter).
 ``ROS_DOMAIN_ID`` with the discovery range the environment gives (the tests: localhost only).
 
 stdout: ``READY`` once connected, then one JSON line per Twist received
-(``{"v": …, "w": …, "t": …}``) and ``{"odom": …}`` for each command obeyed. stdin: ``odom off`` /
+(``{"v": …, "w": …, "t": …, "wall": …}``: ``t`` on the robot's clock, ``wall`` this machine's
+wall time) and ``{"odom": …}`` for each command obeyed. stdin: ``odom off`` /
 ``odom on`` stop and restart odometry (the actuator's watchdog tests).
 """
 
@@ -70,7 +71,10 @@ def main() -> None:
 
     def said(v: float, w: float) -> None:
         with lock:
-            print(json.dumps({"v": v, "w": w, "t": transport.now_s()}), flush=True)
+            # "wall": when it arrived on this machine's wall clock (the latency benchmark's
+            # veto → zero Twist on /clock, where "t" is sim time)
+            print(json.dumps({"v": v, "w": w, "t": transport.now_s(), "wall": time.time()}),
+                  flush=True)
 
     base = SimulatedBase(transport, args.ns, pose=tuple(args.pose), clock=clock, on_twist=said).start()
     print("READY", flush=True)

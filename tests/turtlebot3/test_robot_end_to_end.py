@@ -643,6 +643,13 @@ def test_e_no_master_is_one_line_naming_where_to_set_it(ros1_installed, cli_envi
         "platform.master_uri" in errors[0], errors
     assert not (tmp_path / "run" / "trials.csv").exists()  # nothing ran, and none is named
     assert "trials.csv" not in said, said
+    # the error is the last line printed, on stderr as every user error (issue 21): rospy's own
+    # messages, its atexit hook's "signal_shutdown [atexit]" among them, are in the run's log
+    # only (issue 20)
+    printed = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert printed == errors and errors[0].startswith("oslkit: error: "), said
+    assert "[rospy" not in said, said
+    assert "signal_shutdown [atexit]" in (tmp_path / "run" / "oslkit.log").read_text()
 
 
 @pytest.mark.slow
@@ -687,6 +694,12 @@ def test_g_a_serial_port_that_closes_stops_the_robot_and_the_run(chain):
     assert "no fresh reading" in c.output()
     assert zero[0] - unplugged < GAS_AGE_S / RATE + 1.0
     assert is_zero(c.base.snapshot()[-1])
+    # rospy's connection chatter (the node dropping its publishers) is in the run's log, not on
+    # the console (issue 20: it was 20 of the console's 30 lines)
+    console = c.out_path.read_text(errors="replace") + c.err_path.read_text(errors="replace")
+    chatter = [line for line in console.splitlines()
+               if ("][rospy" in line or "][rosout" in line) and "[INFO]" in line]
+    assert not chatter, console
 
 
 @pytest.mark.slow

@@ -22,9 +22,10 @@ from typing import Callable, Iterator
 import numpy as np
 import pytest
 
-from oslkit.errors import ConfigError
+from oslkit import hookimpl
+from oslkit.errors import ConfigError, TrialAborted
 from oslkit.interfaces import BuildContext
-from oslkit.types import Command, RobotState
+from oslkit.types import Command, Outcome, RobotState
 from oslkit_plugins.turtlebot3.ros_actuator import (OdometryStaleError, Turtlebot3Actuator,
                                                     Turtlebot3Config)
 from oslkit_plugins.turtlebot3.unicycle import UnicycleActuator, UnicycleConfig
@@ -136,6 +137,24 @@ def one(heading: float, speed: float) -> Command:
 
 def last_is_zero(robot: SimRobot) -> bool:
     return bool(robot.twists) and robot.twists[-1]["v"] == 0.0 and robot.twists[-1]["w"] == 0.0
+
+
+def stopped_after_driving(robot: SimRobot) -> bool:
+    """The base's latest Twist is a zero one, and it had been driven before it (a stop, not
+    the zero Twists of a reset: ROS 1's TCP keeps their order)."""
+    twists = list(robot.twists)
+    return (bool(twists) and twists[-1]["v"] == 0.0 and twists[-1]["w"] == 0.0
+            and any(t["v"] != 0.0 or t["w"] != 0.0 for t in twists))
+
+
+def stops_in_time(robot: SimRobot, timeout_s: float = 10.0) -> bool:
+    """Whether the base is stopped after driving within ``timeout_s`` (generous: a zero Twist
+    that was sent arrives in milliseconds; one that was not never does)."""
+    try:
+        wait_until(lambda: stopped_after_driving(robot), timeout=timeout_s)
+    except AssertionError:
+        return False
+    return True
 
 
 # ------------------------------------------------------------------ without ROS
@@ -328,6 +347,111 @@ def test_return_to_start_drives_to_the_next_start_and_faces_its_heading(sim_robo
     wait_until(lambda: last_is_zero(robot), what="a zero Twist after the drive")
     # the arena frame kept counting from the first start (no re-anchoring at the goal)
     assert not np.allclose(s.position, goal)
+
+
+# ------------------------------------------------------------------ a trial's end, in a run
+class EStop:
+    """A veto that ends the trial at step ``step`` with the geofence's exception and outcome
+    (the geofence's own trigger depends on where the policy heads; the path is the same)."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    @hookimpl
+    def override_command(self, observation, command):
+        if observation.step == self.step:
+            raise TrialAborted("e-stop (the test's): stopped", outcome=Outcome.OUT_OF_BOUNDS)
+        return None
+
+
+class StopWitness:
+    """Looks at the base where the run is about to hear of a trial's end: outermost around
+    the veto (``tryfirst`` wrapper: the loop gets the exception right after it), and in
+    ``on_episode_end`` where the recorders write the trial (the loop's own stop comes after
+    every observer)."""
+
+    def __init__(self, robot: SimRobot) -> None:
+        self.robot = robot
+        self.at_veto: bool | None = None
+        self.at_episode_end: bool | None = None
+
+    @hookimpl(wrapper=True, tryfirst=True)
+    def override_command(self, observation, command):
+        try:
+            return (yield)
+        except TrialAborted:
+            self.at_veto = stops_in_time(self.robot)
+            raise
+
+    @hookimpl
+    def on_episode_end(self, results):
+        self.at_episode_end = stops_in_time(self.robot)
+
+
+def robot_session(make_session, ros_master, robot: SimRobot, *overrides: str):
+    """A Session on the simulated wind tunnel (its simulated sensors) whose actuator is the
+    ``turtlebot3`` driving ``robot`` over the ros1 platform, on the wall clock; one trial. The
+    watchdog's command timeout is far off, so that its own zero Twist cannot stand in for the
+    stop under test."""
+    return make_session(
+        "platform=ros1", f"platform.master_uri={ros_master.uri}", "platform.ros_ip=127.0.0.1",
+        "platform.use_sim_time=false", "platform.node_name=oslkit_test",
+        "actuator=turtlebot3", f"actuator.robots=[{robot.ns}]", "actuator.command_timeout_s=60",
+        "dt_s=0.2", "episode.trials=1", "episode.batch_size=1", "episode.start.mode=fixed",
+        "episode.start.positions=[[150,0]]", *overrides)
+
+
+def test_a_veto_stops_the_robot_before_the_loop_hears_of_it(make_session, ros_master,
+                                                             sim_robot):
+    """Issue 20: after a geofence stop the base drove on with its last Twist until the loop had
+    done the trial's bookkeeping and its observers (168 ms on a busy machine, 27 cm at 20x
+    /clock): the zero Twist must be on its way when the veto's exception leaves the hook."""
+    robot = sim_robot()
+    session = robot_session(make_session, ros_master, robot, "episode.time_limit_s=30")
+    witness = StopWitness(robot)
+    session.pm.register(EStop(step=3))
+    session.pm.register(witness)
+    results = session.run_trials()
+    assert [r.outcome for r in results] == [Outcome.OUT_OF_BOUNDS], results
+    assert results[0].steps == 3 and "e-stop" in results[0].reason
+    assert witness.at_veto is True, "no zero Twist reached the base before the loop had the veto"
+
+
+def test_an_episode_that_ends_stops_the_robot_ahead_of_its_recorders(make_session, ros_master,
+                                                                     sim_robot):
+    robot = sim_robot()
+    session = robot_session(make_session, ros_master, robot, "episode.time_limit_s=0.8")
+    witness = StopWitness(robot)
+    session.pm.register(witness)
+    results = session.run_trials()
+    assert [r.outcome for r in results] == [Outcome.TIMEOUT], results
+    assert witness.at_veto is None
+    assert witness.at_episode_end is True, "the robot drove on while the trial was recorded"
+
+
+def test_return_to_start_from_the_margin_turns_on_the_spot_before_it_drives(
+        sim_robot, build_actuator, ros_transport):
+    """Issue 20: a geofenced trial ends at the margin, facing the wall; a drive to the next
+    start that turns as it goes bends toward the wall (and crossed it). The robot stands 20 cm
+    from the +y wall facing it, the next start is behind it and a little to its left (94° off):
+    it must turn on the spot, then drive, never nearer the wall. The base's odometry frame is
+    the arena's (in metres), so /odom is where it truly is."""
+    robot = sim_robot("--pose", "3.0", "1.45", str(math.pi / 2))
+    ys: list[float] = []
+    sub = ros_transport.subscribe(f"/{robot.ns}/odom", "nav_msgs/Odometry",
+                                  lambda msg: ys.append(msg.pose.pose.position.y))
+    act = build_actuator(robot.ns, return_to_start=True, return_speed_mps=0.2,
+                         heading_gain_per_s=4.0, max_angular_speed_radps=1.0)
+    act.reset(np.array([[300.0, 145.0]]), np.array([math.pi / 2]))  # the first start: trusted
+    wait_until(lambda: len(ys) > 3, what="the test's own /odom")
+    goal = np.array([[230.0, 140.0]])
+    s = act.reset(goal, np.array([math.pi]))
+    sub.close()
+    assert np.hypot(*(s.position[0] - goal[0])) <= 5 + 1  # within return_tolerance_m (5 cm)
+    # on the spot, then along the straight line away from the wall: never closer than at the
+    # start (within 5 mm: a sub-step that a busy machine delays at the end of the turn)
+    assert max(ys) <= 1.45 + 0.005, f"the drive came {(max(ys) - 1.45) * 100:.1f} cm closer " \
+                                    f"to the wall"
 
 
 def test_the_prompt_waits_for_enter_and_names_the_start(sim_robot, build_actuator):

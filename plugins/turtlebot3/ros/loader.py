@@ -36,6 +36,8 @@ from typing import Any
 from oslkit.errors import ConfigError
 from oslkit.extras import MissingDependencyError
 
+from .logs import route_rospy_logs
+
 __all__ = ["APT_INSTALL", "PATH_ENV", "PIP_INSTALL_ROS2", "RosVersionConflictError",
            "SEARCH_PATHS", "load_message", "load_ros2_message", "load_rclpy", "load_rospy"]
 
@@ -143,6 +145,8 @@ def load_rospy(by: str) -> ModuleType:
     if _loaded("rclpy"):
         raise _conflict(by, 1, 2, "rclpy is imported")
     if not _blocked("rospy"):
+        # before the import: rospy logs at import time, and at exit (its atexit hook)
+        route_rospy_logs()
         folder = _ros1_folder()
         if folder is not None:
             for name in SHARED_MESSAGE_PACKAGES:

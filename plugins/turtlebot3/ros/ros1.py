@@ -21,6 +21,7 @@ from typing import Any, Callable, Iterator, Optional
 from oslkit.errors import ConfigError
 
 from .loader import load_message, load_rospy
+from .logs import route_rospy_logs
 from .transport import MasterUnreachableError, Publisher, Subscription, Transport
 
 __all__ = ["DEFAULT_MASTER_URI", "Ros1Settings", "Ros1Transport", "master_online",
@@ -83,8 +84,10 @@ def resolve_master_uri(configured: str | None) -> tuple[str, str]:
 @contextmanager
 def _root_logging_kept() -> Iterator[None]:
     """Keep the root logger's handlers and level: rospy's ``init_node`` loads ROS's logging
-    config with ``fileConfig``, which replaces them (the run's ``oslkit.log``, the console);
-    rospy's own loggers then propagate to the run's handlers instead of ROS's log file."""
+    config with ``fileConfig``, which replaces them (the run's ``oslkit.log``, the console) and
+    gives ``rosout`` a console handler of its own; rospy's loggers are then routed to the
+    run's log, warnings to the console too (:func:`~.logs.route_rospy_logs`), not to ROS's
+    log file."""
     root = logging.getLogger()
     handlers, level = list(root.handlers), root.level
     try:
@@ -95,6 +98,7 @@ def _root_logging_kept() -> Iterator[None]:
                 handler.close()
         root.handlers[:] = handlers
         root.setLevel(level)
+        route_rospy_logs()
 
 
 class _TimeoutTransport(xmlrpc.client.Transport):

@@ -36,6 +36,7 @@ from oslkit.extras import MissingDependencyError
 from oslkit.errors import ConfigError
 
 from .loader import PIP_INSTALL_ROS2, load_rclpy, load_ros2_message
+from .logs import RCL_LOG_ARGS
 from .transport import Publisher, Subscription, Transport
 
 __all__ = ["Reliability", "Ros2Settings", "Ros2Transport", "discovery_environment"]
@@ -234,9 +235,10 @@ class Ros2Transport(Transport):
         context = Context()
         try:
             # args: not this process's command line (Hydra's overrides are not --ros-args);
-            # rcl's own log file off: its messages reach this process's stderr
-            rclpy.init(args=["oslkit", "--ros-args", "--disable-external-lib-logs"],
-                       context=context, domain_id=domain)
+            # rcl's own log file off: its messages reach this process's stderr, warnings and
+            # errors only (rcutils has no way into Python's logging: docs/ros.md)
+            rclpy.init(args=["oslkit", "--ros-args", "--disable-external-lib-logs",
+                             *RCL_LOG_ARGS], context=context, domain_id=domain)
         except Exception as exc:  # RCLError: e.g. no middleware library (rmw) installed
             raise MissingDependencyError(
                 f"{self.by} needs ROS 2 (rclpy with a middleware), which is installed but fails "
