@@ -42,7 +42,7 @@ What is measured:
 
 Usage::
 
-    python benchmarks/dqn_training.py                       # ≈ 4 minutes on the busy 2-core VM
+    python benchmarks/dqn_training.py                       # 34–39 s on the quiet 2-core VM
     python benchmarks/dqn_training.py --sb3-episodes 1000   # SB3's 1000 episodes measured too
     python benchmarks/dqn_training.py --window 50000 --episodes 3000
 """
@@ -69,6 +69,7 @@ from typing import Any  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from loop_throughput import pin  # noqa: E402  (the same CPU pinning as the loop benchmark)
+import machine  # noqa: E402  (the machine line printed with the figures)
 
 
 @dataclass
@@ -241,6 +242,7 @@ def _minutes(seconds: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    started = machine.describe()  # before the run: its load is the other jobs', not ours
     pinned = pin(args.cpu)
     import numpy as np
     import stable_baselines3
@@ -281,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# Python {platform.python_version()}, torch {torch.__version__}, numpy "
           f"{np.__version__}, {platform.machine()}, {os.cpu_count()} CPUs, {pinned}, "
           f"1 torch thread")
+    print(f"# machine: {started}; at the end: {machine.load()}")
     print(f"# settings: hidden {list(config.hidden)} ReLU, gamma {config.gamma}, lr "
           f"{config.learning_rate}, batch {config.batch_size}, buffer {config.buffer_size:,}, "
           f"learning starts {config.learning_starts}, 1 gradient step per {ratio} transitions "

@@ -47,6 +47,8 @@ import numpy as np  # noqa: E402
 from oslkit_plugins.infotaxis import belief as bel  # noqa: E402
 from oslkit_plugins.infotaxis import pomdp  # noqa: E402
 
+import machine  # noqa: E402  (benchmarks/machine.py, beside this script: the machine line)
+
 GIB = 1 << 30
 
 
@@ -147,6 +149,7 @@ def main() -> None:
     ap.add_argument("--grid-size", type=int, default=None, help="odd N (default: automatic)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    print(f"machine: {machine.describe()}")  # the load before the run: the other jobs'
 
     model = pomdp.make_model(args.ndim, args.lambda_over_dx, args.R_dt, args.grid_size)
     print(f"POMDP: ndim={model.ndim} lambda_over_dx={model.lambda_over_dx} R_dt={model.R_dt} "
@@ -212,6 +215,7 @@ def main() -> None:
     print(f"peak working memory of one step: {work:.0f} bytes per episode at batch "
           f"{args.batch}; largest batch with beliefs + step working memory in 2 GiB: "
           f"{int(GIB // (per_ep + work))}")
+    print(f"at the end: {machine.load()}")
 
 
 if __name__ == "__main__":
