@@ -6,7 +6,7 @@
 # <cache_dir>/dqn/, reused afterwards); the compass headings are reached by turning, as on the
 # Turtlebot.
 #
-#   python -m oslkit +experiment=arena_dqn                      (3000 training episodes: 50/50)
+#   python -m oslkit +experiment=arena_dqn                      (3000 training episodes: 33/50-50/50 by CPU; docs/arena.md)
 #   python -m oslkit +experiment=arena_dqn policy.episodes=1000 (1000: 0/50, docs/arena.md)
 defaults:
   - /setup/arena
