@@ -48,13 +48,7 @@ class RunLifecycle:
         self.pm, self.info = pm, info
         self.observers = list(observers)
         self._attached: list[object] = []
-        self.started = False
         self.ended = False
-
-    @property
-    def hook(self) -> Any:
-        """The plugin manager's hook relay (what the stepper calls)."""
-        return self.pm.hook
 
     def attach(self) -> None:
         """Register the run's observers (before the platform connects)."""
@@ -66,7 +60,6 @@ class RunLifecycle:
     def start(self) -> None:
         """Attach (if not yet) and call ``on_run_start``: every monitor arms itself."""
         self.attach()
-        self.started = True
         self.pm.hook.on_run_start(run=self.info)
 
     def end(self, results: Sequence[TrialResult] = (), interrupted: bool = False) -> None:
